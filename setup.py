@@ -24,12 +24,12 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            f'controller = {PACKAGE}.controller_node:main',
-            f'sim_hardware = {PACKAGE}.sim_hardware_node:main',
-            f'hardware = {PACKAGE}.hardware_node:main',
-            f'send_goal = {PACKAGE}.send_goal:main',
-            f'demo = {PACKAGE}.demo:main',
-            f'paper_reproduction = {PACKAGE}.paper_reproduction:main',
+            f'controller = {PACKAGE}.nodes.controller_node:main',
+            f'sim_hardware = {PACKAGE}.nodes.sim_hardware_node:main',
+            f'hardware = {PACKAGE}.nodes.hardware_node:main',
+            f'send_goal = {PACKAGE}.nodes.send_goal:main',
+            f'demo = {PACKAGE}.analysis.demo:main',
+            f'paper_reproduction = {PACKAGE}.analysis.paper_reproduction:main',
             f'spark_emulator = {PACKAGE}.spark.emulator_main:main',
         ],
     },

@@ -12,7 +12,7 @@ import uuid
 
 import can
 
-from swerve_icr_ros.drive_io import ModuleTarget
+from swerve_icr_ros.drive.interface import ModuleTarget
 from swerve_icr_ros.spark.bus_load import estimate_bus_load, frame_bits
 from swerve_icr_ros.spark.drive_io import SparkDriveConfig, SparkDriveIO, SparkModule
 from swerve_icr_ros.spark.emulator import (CIM_DRIVE, EmulatedSpark, PG71_STEER,

@@ -12,9 +12,9 @@ is a ratio, which a shared machine's load changes far less than absolute times.
 import math
 import timeit
 
-from swerve_icr_ros.controller import ControllerConfig, MasterSlaveController, pose_error
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.se2 import Pose2D
+from swerve_icr_ros.core.controller import ControllerConfig, MasterSlaveController, pose_error
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.se2 import Pose2D
 
 GOAL = Pose2D(1.0, 1.0, 1.0)
 POSES = [Pose2D(0.1 * k, 0.05 * k, 0.08 * k) for k in range(10)]

@@ -36,7 +36,7 @@ def _controller_command() -> list:
     """Return the command line of the installed controller console script."""
     script = Path(sys.executable).parent / 'controller'
     exe = [str(script)] if script.exists() else [sys.executable, '-m',
-                                                 'swerve_icr_ros.controller_node']
+                                                 'swerve_icr_ros.nodes.controller_node']
     return exe + ['--ros-args', '-r', f'__ns:={NAMESPACE}', '--params-file', str(_config())]
 
 
@@ -49,7 +49,7 @@ class _Probe:
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import JointState
 
-        from swerve_icr_ros.ros_common import stamp_ns
+        from swerve_icr_ros.nodes.ros_common import stamp_ns
 
         self._stamp_ns = stamp_ns
         self.node = node
@@ -69,8 +69,8 @@ class _Probe:
         """Publish odometry at the origin stamped now; return the stamp in ns."""
         from builtin_interfaces.msg import Time
 
-        from swerve_icr_ros.ros_common import odometry_message
-        from swerve_icr_ros.se2 import Pose2D
+        from swerve_icr_ros.core.se2 import Pose2D
+        from swerve_icr_ros.nodes.ros_common import odometry_message
 
         now = time.time_ns()
         stamp = Time(sec=now // 1_000_000_000, nanosec=now % 1_000_000_000)
@@ -128,7 +128,7 @@ def run() -> str:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-    from swerve_icr_ros.send_goal import goal_message
+    from swerve_icr_ros.nodes.send_goal import goal_message
 
     child = subprocess.Popen(_controller_command(), stdout=subprocess.DEVNULL,
                              stderr=subprocess.STDOUT, env=dict(os.environ))

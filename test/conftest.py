@@ -162,7 +162,7 @@ class Probe:
 
     def _on_truth(self, msg) -> None:
         """Record the true pose with its stamp."""
-        from swerve_icr_ros.ros_common import pose_from_message
+        from swerve_icr_ros.nodes.ros_common import pose_from_message
         p = pose_from_message(msg.pose.pose)
         self.truth.append((stamp_seconds(msg.header.stamp), p.as_array()))
 
@@ -182,7 +182,7 @@ class Probe:
 
     def send_goal(self, x, y, yaw, frame='odom') -> str:
         """Publish a goal pose (yaw as a quaternion) stamped now; return its stamp key."""
-        from swerve_icr_ros.send_goal import goal_message
+        from swerve_icr_ros.nodes.send_goal import goal_message
         msg = goal_message(x, y, yaw, frame, self.node.get_clock().now().to_msg())
         self.goal_pub.publish(msg)
         return f'{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}'
@@ -194,8 +194,8 @@ class Probe:
 
     def send_odometry(self, x, y, yaw, frame='odom'):
         """Publish one odometry message at the given pose, stamped now; return the stamp."""
-        from swerve_icr_ros.ros_common import odometry_message
-        from swerve_icr_ros.se2 import Pose2D
+        from swerve_icr_ros.core.se2 import Pose2D
+        from swerve_icr_ros.nodes.ros_common import odometry_message
         stamp = self.node.get_clock().now().to_msg()
         self.odom_pub.publish(odometry_message(stamp, Pose2D(x, y, yaw), (0.0, 0.0, 0.0),
                                                frame, 'base_link'))

@@ -5,8 +5,8 @@ import math
 from hypothesis import strategies as st
 import numpy as np
 
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.se2 import Pose2D
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.se2 import Pose2D
 
 #: An angle in (-pi, pi].
 angles = st.floats(-math.pi, math.pi, allow_nan=False).map(

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from strategies import geometries, poses
 
-from swerve_icr_ros.controller import (
+from swerve_icr_ros.core.controller import (
     ControllerConfig, ControllerState, desaturation_scale, exact_kp_bound,
     MasterSlaveController, pose_error, steer_alignment_scale)
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.plant import PlantConfig, SwervePlant
-from swerve_icr_ros.se2 import Pose2D
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
+from swerve_icr_ros.core.se2 import Pose2D
 
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
 

@@ -7,9 +7,9 @@ import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from swerve_icr_ros.controller_node import ControllerNode
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.se2 import Pose2D
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.nodes.controller_node import ControllerNode
 
 PAPER = SwerveGeometry.paper_robot()
 N = PAPER.module_count

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from swerve_icr_ros.drive_io import CommandWatchdog, ModuleTarget
+from swerve_icr_ros.drive.interface import CommandWatchdog, ModuleTarget
 
 MS = 1_000_000  # ns
 

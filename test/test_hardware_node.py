@@ -26,10 +26,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from swerve_icr_ros.hardware_node import HardwareNode
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.ros_common import ERROR, module_commands_message, OK
-from swerve_icr_ros.se2 import quaternion_from_yaw
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.se2 import quaternion_from_yaw
+from swerve_icr_ros.nodes.hardware_node import HardwareNode
+from swerve_icr_ros.nodes.ros_common import ERROR, module_commands_message, OK
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.drive_io import SparkStartupError
 from swerve_icr_ros.spark.emulator import (CIM_DRIVE, EmulatedSpark, PG71_STEER,
@@ -324,8 +324,8 @@ import json, sys, threading, time
 import can
 sys.path.insert(0, {test_dir!r})
 from test_hardware_node import emulated_robot, OFFSETS
+from swerve_icr_ros.nodes.hardware_node import main
 from swerve_icr_ros.spark.emulator import SparkMaxEmulator
-from swerve_icr_ros.hardware_node import main
 
 channel = sys.argv[1]
 bus = can.Bus(interface='virtual', channel=channel)
@@ -402,7 +402,7 @@ def test_signal_zeroes_setpoints_then_every_spark_disables(domain_env, signum):
 
 
 def test_controller_drives_the_emulated_robot_to_a_goal(running, executor, ros_context):
-    from swerve_icr_ros.controller_node import ControllerNode
+    from swerve_icr_ros.nodes.controller_node import ControllerNode
     bench, node, probe = running
     controller = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('kp', value=2.0), Parameter('position_tolerance', value=0.01),

@@ -13,9 +13,9 @@ from conftest import stamp_seconds
 import numpy as np
 import pytest
 
-from swerve_icr_ros.controller_node import ControllerNode
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.sim_hardware_node import SimHardwareNode
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.nodes.controller_node import ControllerNode
+from swerve_icr_ros.nodes.sim_hardware_node import SimHardwareNode
 
 PAPER = SwerveGeometry.paper_robot()
 N = PAPER.module_count

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from strategies import angles, geometries, poses, twists
 
-from swerve_icr_ros.kinematics import (
+from swerve_icr_ros.core.kinematics import (
     ForwardKinematics, g_inverse, g_matrix, instantaneous_center_of_rotation,
     master_input_from_twist, rigid_body_module_velocities, slave_velocities,
     SteerAngleOptimizer, SwerveGeometry, wheel_speeds_and_angles)
-from swerve_icr_ros.se2 import wrap_angle
+from swerve_icr_ros.core.se2 import wrap_angle
 
 PROPERTY = settings(max_examples=60, deadline=None)
 

@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from swerve_icr_ros.controller import ControllerConfig, MasterSlaveController
-from swerve_icr_ros.drive_io import ModuleTarget
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.odometry import WheelOdometry
-from swerve_icr_ros.plant import PlantConfig, SwervePlant
-from swerve_icr_ros.se2 import Pose2D, wrap_angle
-from swerve_icr_ros.sim_drive_io import SimDriveIO
+from swerve_icr_ros.core.controller import ControllerConfig, MasterSlaveController
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.odometry import WheelOdometry
+from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
+from swerve_icr_ros.core.se2 import Pose2D, wrap_angle
+from swerve_icr_ros.drive.interface import ModuleTarget
+from swerve_icr_ros.drive.sim_io import SimDriveIO
 
 GEOMETRY = SwerveGeometry.paper_robot()
 START = Pose2D(0.5, -1.0, 0.3)

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from strategies import geometries, poses
 
-from swerve_icr_ros.controller import (
+from swerve_icr_ros.core.controller import (
     ControllerConfig, exact_kp_bound, MasterSlaveController, paper_kp_bound)
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.plant import PlantConfig, SwervePlant
-from swerve_icr_ros.se2 import Pose2D
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
+from swerve_icr_ros.core.se2 import Pose2D
 
 GEOMETRY = SwerveGeometry.paper_robot()
 START = Pose2D(0.0, 0.0, 0.0)

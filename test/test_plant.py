@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from swerve_icr_ros.kinematics import (
+from swerve_icr_ros.core.kinematics import (
     master_input_from_twist, slave_velocities, SwerveGeometry, wheel_speeds_and_angles)
-from swerve_icr_ros.plant import PlantConfig, SwervePlant
-from swerve_icr_ros.se2 import wrap_angle
+from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
+from swerve_icr_ros.core.se2 import wrap_angle
 
 GEOMETRY = SwerveGeometry.paper_robot()
 

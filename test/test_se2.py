@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 import numpy as np
 import pytest
 
-from swerve_icr_ros.se2 import (
+from swerve_icr_ros.core.se2 import (
     integrate_body_twist, J, Pose2D, quaternion_from_yaw, rotation, wrap_angle,
     yaw_from_quaternion)
 

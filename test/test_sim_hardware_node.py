@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.ros_common import module_commands_message, pose_from_message
-from swerve_icr_ros.sim_hardware_node import SimHardwareNode
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.nodes.ros_common import module_commands_message, pose_from_message
+from swerve_icr_ros.nodes.sim_hardware_node import SimHardwareNode
 
 PAPER = SwerveGeometry.paper_robot()
 N = PAPER.module_count

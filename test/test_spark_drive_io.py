@@ -8,7 +8,7 @@ import can
 from can.interfaces.virtual import VirtualBus
 import pytest
 
-from swerve_icr_ros.drive_io import ModuleTarget
+from swerve_icr_ros.drive.interface import ModuleTarget
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.bus_load import estimate_bus_load, frame_bits
 from swerve_icr_ros.spark.drive_io import (drive_configuration, ERROR, OK, SparkDriveConfig,

@@ -1,7 +1,7 @@
 """
 The real drive hardware: one drive and one steer SPARK MAX per module.
 
-:class:`SparkDriveIO` is the :class:`~swerve_icr_ros.drive_io.DriveIO` of the robot. Units:
+:class:`SparkDriveIO` is the :class:`~swerve_icr_ros.drive.interface.DriveIO` of the robot. Units:
 
 - The SPARKs are configured so that their own units are the module's: the drive encoder
   reads wheel rad and wheel rad/s (position and velocity conversion factors from the gear
@@ -37,8 +37,8 @@ from typing import List, Optional, Sequence, Tuple
 
 import can
 
-from swerve_icr_ros.drive_io import DeviceStatus, DriveIO, ModuleMeasurement, ModuleTarget
-from swerve_icr_ros.se2 import wrap_angle
+from swerve_icr_ros.core.se2 import wrap_angle
+from swerve_icr_ros.drive.interface import DeviceStatus, DriveIO, ModuleMeasurement, ModuleTarget
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.backend import (BusCounters, DeviceFeedback, ParameterWrite,
                                           SparkError, SparkMaxBackend)

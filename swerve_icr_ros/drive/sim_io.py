@@ -1,10 +1,10 @@
-"""The simulated implementation of :class:`~swerve_icr_ros.drive_io.DriveIO`."""
+"""The simulated implementation of :class:`~swerve_icr_ros.drive.interface.DriveIO`."""
 
 import math
 from typing import Sequence
 
-from swerve_icr_ros.drive_io import DriveIO, ModuleMeasurement, ModuleTarget
-from swerve_icr_ros.plant import SwervePlant
+from swerve_icr_ros.core.plant import SwervePlant
+from swerve_icr_ros.drive.interface import DriveIO, ModuleMeasurement, ModuleTarget
 
 
 class SimDriveIO(DriveIO):

@@ -15,10 +15,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from swerve_icr_ros.kinematics import (
+from swerve_icr_ros.core.kinematics import (
     as_complex, instantaneous_center_of_rotation, master_input_from_twist,
     rigid_point_velocities, SteerAngleOptimizer, SwerveGeometry, wheel_commands)
-from swerve_icr_ros.se2 import Pose2D, wrap_angle
+from swerve_icr_ros.core.se2 import Pose2D, wrap_angle
 
 
 def pose_error(goal: Pose2D, pose: Pose2D) -> np.ndarray:

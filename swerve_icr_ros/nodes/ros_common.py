@@ -20,9 +20,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from swerve_icr_ros.drive_io import CommandWatchdog, ModuleMeasurement, ModuleTarget
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.se2 import Pose2D, quaternion_from_yaw, yaw_from_quaternion
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.se2 import Pose2D, quaternion_from_yaw, yaw_from_quaternion
+from swerve_icr_ros.drive.interface import CommandWatchdog, ModuleMeasurement, ModuleTarget
 
 #: diagnostic_msgs levels as plain ints (DiagnosticStatus uses bytes).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3

@@ -1,7 +1,7 @@
 """
 The ``swerve_controller`` node: odometry in, the master-slave wheel commands out.
 
-A thin adapter over :class:`~swerve_icr_ros.controller.MasterSlaveController`. Every
+A thin adapter over :class:`~swerve_icr_ros.core.controller.MasterSlaveController`. Every
 odometry message is answered at once by one ``module_commands`` message carrying the same
 header stamp, so a command follows the odometry it answers with the least delay and anyone
 can tell which odometry a command answers. Goals (``goal_pose``) and measured steer angles
@@ -29,8 +29,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from swerve_icr_ros.controller import ControllerConfig, ControllerState, MasterSlaveController
-from swerve_icr_ros.ros_common import (
+from swerve_icr_ros.core.controller import ControllerConfig, ControllerState, MasterSlaveController
+from swerve_icr_ros.nodes.ros_common import (
     declare, declare_geometry, diagnostic_status, module_commands_message, OK,
     pose_from_message, run_node, stamp_key, WARN)
 

@@ -1,8 +1,8 @@
 """
 The ``swerve_sim_hardware`` node: the plant model behind the hardware node's topics.
 
-A thin adapter over :class:`~swerve_icr_ros.sim_drive_io.SimDriveIO` (the plant) and
-:class:`~swerve_icr_ros.odometry.WheelOdometry`. The ``module_commands`` callback only stores
+A thin adapter over :class:`~swerve_icr_ros.drive.sim_io.SimDriveIO` (the plant) and
+:class:`~swerve_icr_ros.core.odometry.WheelOdometry`. The ``module_commands`` callback only stores
 the targets; a timer on the steady clock steps the plant by a fixed dt = 1/update_rate per
 tick and publishes ``joint_states``, wheel odometry on ``odom`` (from the simulated encoders,
 as the real hardware computes it) and the true pose on ``sim/ground_truth``. Simulated time
@@ -25,13 +25,13 @@ from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 
-from swerve_icr_ros.odometry import WheelOdometry
-from swerve_icr_ros.plant import PlantConfig, SwervePlant
-from swerve_icr_ros.ros_common import (
+from swerve_icr_ros.core.odometry import WheelOdometry
+from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
+from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.drive.sim_io import SimDriveIO
+from swerve_icr_ros.nodes.ros_common import (
     declare, declare_geometry, declare_odometry_frames, diagnostic_status,
     joint_state_message, ModuleCommandInput, odometry_message, OK, run_node, WARN)
-from swerve_icr_ros.se2 import Pose2D
-from swerve_icr_ros.sim_drive_io import SimDriveIO
 
 #: Seconds between /diagnostics messages.
 DIAGNOSTICS_PERIOD = 1.0

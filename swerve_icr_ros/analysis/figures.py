@@ -1,8 +1,9 @@
 """
 Figures like the paper's 5-9 and the summary table, from a recorded run (no ROS).
 
-The same code draws the library-only reproduction (:mod:`swerve_icr_ros.paper_reproduction`)
-and the demo recorded from the real topics (:mod:`swerve_icr_ros.demo`), so the two can be
+The same code draws the library-only reproduction
+(:mod:`swerve_icr_ros.analysis.paper_reproduction`)
+and the demo recorded from the real topics (:mod:`swerve_icr_ros.analysis.demo`), so the two can be
 compared figure for figure.
 """
 
@@ -16,9 +17,9 @@ matplotlib.use('Agg')  # files only; no display on a robot or in CI
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from swerve_icr_ros.controller import exact_kp_bound, paper_kp_bound, pose_error  # noqa: E402
-from swerve_icr_ros.kinematics import SwerveGeometry  # noqa: E402
-from swerve_icr_ros.se2 import Pose2D, rotation  # noqa: E402
+from swerve_icr_ros.core.controller import exact_kp_bound, paper_kp_bound, pose_error  # noqa: E402
+from swerve_icr_ros.core.kinematics import SwerveGeometry  # noqa: E402
+from swerve_icr_ros.core.se2 import Pose2D, rotation  # noqa: E402
 
 #: 1 - 1/e: the fraction of a first-order step reached after one time constant.
 ONE_TAU_FRACTION = 1.0 - math.exp(-1.0)

@@ -3,7 +3,7 @@ ICR-based master-slave kinematics of a swerve robot (the paper's section 3).
 
 Notation (DESIGN.md section 2): the state x = (x, y, theta) is base_link in odom; module i
 sits at p_i = (a_i, b_i) in base_link; R(theta) is the rotation and J the quarter turn
-(:mod:`swerve_icr_ros.se2`). The master module m is the one whose ground velocity is
+(:mod:`swerve_icr_ros.core.se2`). The master module m is the one whose ground velocity is
 commanded; every other module is a slave that follows from the rigid body.
 
 Any number (two or more) and placement of modules and any master module are allowed; the
@@ -18,7 +18,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from swerve_icr_ros.se2 import wrap_angle
+from swerve_icr_ros.core.se2 import wrap_angle
 
 
 @dataclass(frozen=True)

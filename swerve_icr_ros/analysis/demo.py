@@ -6,7 +6,7 @@ Starts ``sim_hardware`` and ``controller`` as subprocesses of the installed cons
 1 rad) from the origin) the way ``send_goal`` does, records ``sim/ground_truth``,
 ``module_commands`` and the controller's ``/diagnostics`` (u, k_p, scale), ends the nodes
 with SIGINT, checks their exit codes and writes the paper's figures 5-9 and the summary
-table through :mod:`swerve_icr_ros.figures`.
+table through :mod:`swerve_icr_ros.analysis.figures`.
 
 The simulation runs in lockstep with the controller and stamps everything with its own time
 (ticks x dt), so the recording does not depend on the machine's load. Traffic stays on
@@ -26,8 +26,8 @@ import time
 import numpy as np
 
 #: Console script -> module, for running from a source tree without installed scripts.
-MODULES = {'sim_hardware': 'swerve_icr_ros.sim_hardware_node',
-           'controller': 'swerve_icr_ros.controller_node'}
+MODULES = {'sim_hardware': 'swerve_icr_ros.nodes.sim_hardware_node',
+           'controller': 'swerve_icr_ros.nodes.controller_node'}
 
 
 def default_config() -> Path:
@@ -105,7 +105,7 @@ class Recording:
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import JointState
 
-        from swerve_icr_ros.ros_common import pose_from_message, stamp_key_ns, stamp_ns
+        from swerve_icr_ros.nodes.ros_common import pose_from_message, stamp_key_ns, stamp_ns
 
         self._pose = pose_from_message
         self._stamp_ns, self._stamp_key_ns = stamp_ns, stamp_key_ns
@@ -141,7 +141,7 @@ class Recording:
 
 def build_run(recording: Recording, geometry, goal, start_ns: int, label: str):
     """Turn the recording from ``start_ns`` on into a :class:`figures.Run`."""
-    from swerve_icr_ros.figures import Run
+    from swerve_icr_ros.analysis.figures import Run
 
     n = geometry.module_count
     steer_names = [geometry.steer_joint(i) for i in range(n)]
@@ -175,9 +175,9 @@ def run_demo(options) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-    from swerve_icr_ros.figures import summary_row, write_figures, write_table
-    from swerve_icr_ros.send_goal import GoalRejected, send_goal
-    from swerve_icr_ros.se2 import Pose2D
+    from swerve_icr_ros.analysis.figures import summary_row, write_figures, write_table
+    from swerve_icr_ros.core.se2 import Pose2D
+    from swerve_icr_ros.nodes.send_goal import GoalRejected, send_goal
 
     output = options.output
     output.mkdir(parents=True, exist_ok=True)
@@ -245,7 +245,7 @@ def _geometry_from(config: Path):
     """Read the shared geometry from the parameter file, as the nodes will."""
     import yaml
 
-    from swerve_icr_ros.kinematics import SwerveGeometry
+    from swerve_icr_ros.core.kinematics import SwerveGeometry
 
     shared = yaml.safe_load(config.read_text()).get('/**', {}).get('ros__parameters', {})
     paper = SwerveGeometry.paper_robot()

@@ -14,8 +14,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from swerve_icr_ros.kinematics import ForwardKinematics, SwerveGeometry
-from swerve_icr_ros.se2 import integrate_body_twist, Pose2D, wrap_angle
+from swerve_icr_ros.core.kinematics import ForwardKinematics, SwerveGeometry
+from swerve_icr_ros.core.se2 import integrate_body_twist, Pose2D, wrap_angle
 
 
 @dataclass(frozen=True)

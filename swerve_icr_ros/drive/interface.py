@@ -3,7 +3,7 @@ One IO interface for the drive hardware, with a real and a simulated implementat
 
 The control code and the ROS adapters talk to a :class:`DriveIO` and never know whether it is
 the SPARK MAX bus (:mod:`swerve_icr_ros.spark.drive_io`) or the plant model
-(:class:`swerve_icr_ros.sim_drive_io.SimDriveIO`). This is the AdvantageKit pattern: inputs are
+(:class:`swerve_icr_ros.drive.sim_io.SimDriveIO`). This is the AdvantageKit pattern: inputs are
 read as plain data, outputs are written as plain data.
 """
 

@@ -20,8 +20,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
-from swerve_icr_ros.ros_common import stamp_key
-from swerve_icr_ros.se2 import quaternion_from_yaw
+from swerve_icr_ros.core.se2 import quaternion_from_yaw
+from swerve_icr_ros.nodes.ros_common import stamp_key
 
 #: Seconds between repeats of an unconfirmed goal.
 REPEAT_PERIOD = 0.5

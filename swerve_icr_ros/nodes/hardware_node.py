@@ -3,7 +3,7 @@ The ``swerve_hardware`` node: the real robot's SPARK MAX controllers over CAN.
 
 A thin adapter over :class:`~swerve_icr_ros.spark.drive_io.SparkDriveIO` (heartbeat,
 configuration, setpoints, feedback, device health) and
-:class:`~swerve_icr_ros.odometry.WheelOdometry`. At start it opens the bus with python-can
+:class:`~swerve_icr_ros.core.odometry.WheelOdometry`. At start it opens the bus with python-can
 (``can_interface``, ``can_channel``), checks every SPARK's firmware, writes and verifies its
 configuration and enables its status frames; any failure ends the node (exit code 1) with
 the device and the parameter named.
@@ -33,8 +33,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from swerve_icr_ros.odometry import WheelOdometry
-from swerve_icr_ros.ros_common import (
+from swerve_icr_ros.core.odometry import WheelOdometry
+from swerve_icr_ros.nodes.ros_common import (
     declare, declare_geometry, declare_odometry_frames, diagnostic_status, ERROR,
     joint_state_message, ModuleCommandInput, odometry_message, OK, run_node, WARN)
 from swerve_icr_ros.spark.drive_io import (PidGains, SparkDriveConfig, SparkDriveIO,

@@ -15,11 +15,11 @@ import sys
 
 import numpy as np
 
-from swerve_icr_ros.controller import ControllerConfig, MasterSlaveController
-from swerve_icr_ros.figures import Run, write_figures, write_table
-from swerve_icr_ros.kinematics import SwerveGeometry
-from swerve_icr_ros.plant import PlantConfig, SwervePlant
-from swerve_icr_ros.se2 import Pose2D
+from swerve_icr_ros.analysis.figures import Run, write_figures, write_table
+from swerve_icr_ros.core.controller import ControllerConfig, MasterSlaveController
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
+from swerve_icr_ros.core.se2 import Pose2D
 
 PAPER_START = Pose2D(0.0, 0.0, 0.0)
 PAPER_GOAL = Pose2D(1.0, 1.0, 1.0)
