@@ -174,8 +174,9 @@ class Probe:
     def status(self, node_name: str):
         """Return the values of the newest status of ``node_name`` (dict), or None."""
         name = self.node.get_namespace().rstrip('/') + '/' + node_name
+        names = (name, f'{name}: node')  # a hardware node's own status beside its devices'
         for status in reversed(self.statuses):
-            if status.name == name:
+            if status.name in names:
                 return dict(diagnostic_values(status), level=status.level[0],
                             message=status.message)
         return None

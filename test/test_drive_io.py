@@ -4,7 +4,8 @@ import math
 
 import pytest
 
-from swerve_icr_ros.drive.interface import CommandWatchdog, ModuleTarget
+from swerve_icr_ros.drive.interface import ModuleTarget
+from swerve_icr_ros.drive.loop import CommandWatchdog
 
 MS = 1_000_000  # ns
 

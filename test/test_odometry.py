@@ -114,23 +114,22 @@ def test_combined_motion_is_reproduced_with_lagging_actuators():
 def test_odometry_through_the_sim_drive_io():
     """The same through SimDriveIO: targets in, measurements out, one per module."""
     plant = SwervePlant(GEOMETRY, PlantConfig.ideal(), START)
-    io = SimDriveIO(plant)
+    io = SimDriveIO(plant, 0.01)   # each write, then read, steps the plant by 0.01 s
     odometry = WheelOdometry(GEOMETRY, START)
     targets = [ModuleTarget(0.0, 5.0)] * 4
     for _ in range(101):
-        readings = io.read()
+        readings = io.read().modules
         assert len(readings) == 4 and all(math.isnan(r.drive_current) for r in readings)
         odometry.update([r.steer_angle for r in readings],
                         [r.drive_position for r in readings],
                         [r.drive_velocity for r in readings])
         io.write(targets)
-        io.step(0.01)
     # 100 integrated steps of 0.5 m/s along the heading.
     assert odometry.pose.x == pytest.approx(START.x + 0.5 * math.cos(START.theta))
     assert odometry.pose.y == pytest.approx(START.y + 0.5 * math.sin(START.theta))
     np.testing.assert_allclose(odometry.body_twist, [0.5, 0.0, 0.0], atol=1e-12)
     io.stop()
-    io.step(0.01)
+    io.read()
     np.testing.assert_allclose(plant.drive_speeds, 0.0)
     with pytest.raises(ValueError):
         io.write(targets[:3])

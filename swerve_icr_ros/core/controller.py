@@ -18,6 +18,7 @@ import numpy as np
 from swerve_icr_ros.core.kinematics import (
     as_complex, instantaneous_center_of_rotation, master_input_from_twist,
     rigid_point_velocities, SteerAngleOptimizer, SwerveGeometry, wheel_commands)
+from swerve_icr_ros.core.parameters import check_ranges, parameter
 from swerve_icr_ros.core.se2 import Pose2D, wrap_angle
 
 
@@ -136,38 +137,42 @@ class ControllerState(enum.Enum):
 @dataclass(frozen=True)
 class ControllerConfig:
     """
-    Gains and limits of :class:`MasterSlaveController`.
+    Gains and limits of :class:`MasterSlaveController`; all may change at run time.
 
-    ``kp`` in 1/s is used unless ``auto_gain``, which takes k_p per goal from
-    :func:`exact_kp_bound`. ``desaturate`` scales u_tilde down whenever a wheel would exceed
-    Psi_max. Tolerances in m and rad; the goal counts as reached inside both and tracking
-    resumes only outside twice them (hysteresis). ``hold_speed`` (rad/s) is the wheel speed
-    below which a steer angle is held; ``flip_hysteresis`` (rad) is the steer flip margin.
-    ``max_auto_kp`` (1/s) caps the auto gain: the saturation bound r*Psi_max/|e0| grows
-    without limit as the goal comes close, but the actuators lag (with the sim's 0.1 s
-    drive lag the loop overshoots above 1/(4*0.1) = 2.5 1/s) and the loop is sampled.
+    ``kp`` is used unless ``auto_gain``, which takes k_p per goal from
+    :func:`exact_kp_bound`, capped at ``max_auto_kp``: the saturation bound
+    r*Psi_max/|e0| grows without limit as the goal comes close, but the actuators lag (with
+    the sim's 0.1 s drive lag the loop overshoots above 1/(4*0.1) = 2.5 1/s) and the loop is
+    sampled. The goal counts as reached inside both tolerances and tracking resumes only
+    outside twice them (hysteresis). ``desaturate``, ``hold_speed`` and ``flip_hysteresis``
+    are the library's own settings, not ROS parameters.
     """
 
-    kp: float = 0.4714
-    auto_gain: bool = False
+    kp: float = parameter(0.4714, 'k_p of u_tilde = k_p (x_d - x) (eq. 23); tau = 1/k_p',
+                          unit='1/s', low=1e-3, high=100.0, read_only=False)
+    auto_gain: bool = parameter(False, 'take k_p per goal from the exact saturation bound',
+                                read_only=False)
+    max_auto_kp: float = parameter(
+        2.0, 'upper limit of the auto gain; the actuator lags make the loop ring above '
+        'about 1/(4 x drive lag)', unit='1/s', low=1e-3, high=100.0, read_only=False)
+    position_tolerance: float = parameter(0.005, 'goal reached within this distance',
+                                          unit='m', low=0.0, high=10.0, read_only=False)
+    yaw_tolerance: float = parameter(0.005, 'goal reached within this heading error',
+                                     unit='rad', low=0.0, high=math.pi, read_only=False)
+    steer_alignment: bool = parameter(
+        True, 'slow the wheels while measured steer angles (joint_states) lag their commands',
+        read_only=False)
     desaturate: bool = True
-    position_tolerance: float = 0.005
-    yaw_tolerance: float = 0.005
     hold_speed: float = 1e-3
     flip_hysteresis: float = 0.1
-    max_auto_kp: float = 2.0
 
     def __post_init__(self):
         """Reject gains and tolerances that cannot drive a robot safely."""
-        if not (math.isfinite(self.kp) and self.kp > 0.0):
-            raise ValueError(f'kp must be a finite number > 0 (1/s), got {self.kp}')
-        for name in ('position_tolerance', 'yaw_tolerance', 'hold_speed', 'flip_hysteresis'):
+        check_ranges(self)
+        for name in ('hold_speed', 'flip_hysteresis'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be a finite number >= 0, got {value}')
-        if not (math.isfinite(self.max_auto_kp) and self.max_auto_kp > 0.0):
-            raise ValueError(f'max_auto_kp must be a finite number > 0 (1/s), '
-                             f'got {self.max_auto_kp}')
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from swerve_icr_ros.core.parameters import check_ranges, parameter
 from swerve_icr_ros.core.se2 import wrap_angle
 
 
@@ -82,8 +83,7 @@ class SwerveGeometry:
     @classmethod
     def paper_robot(cls) -> 'SwerveGeometry':
         """Return the paper's robot: W = L = 1 m, r = 0.1 m, Psi_max = 10 rad/s, master m1."""
-        return cls.from_lists(['rear_left', 'front_left', 'front_right', 'rear_right'],
-                              [-0.5, 0.5, 0.5, -0.5], [0.5, 0.5, -0.5, -0.5], 0.1, 10.0)
+        return GeometryConfig().geometry()
 
     @functools.cached_property
     def points_from_master(self) -> tuple:
@@ -108,6 +108,45 @@ class SwerveGeometry:
     def drive_joint(self, i: int) -> str:
         """Return the drive joint name of module i (the contract's ``<module>_drive_joint``)."""
         return f'{self.names[i]}_drive_joint'
+
+
+@dataclass(frozen=True)
+class GeometryConfig:
+    """
+    The robot's geometry as every node reads it (the parameter file's shared section).
+
+    The defaults are the paper's robot: four modules on the corners of a 1 m square
+    (the paper's m1..m4 in REP-103 base_link, x forward, y left), r = 0.1 m,
+    Psi_max = 10 rad/s, master m1 = ``rear_left``.
+    """
+
+    module_names: tuple = parameter(
+        ('rear_left', 'front_left', 'front_right', 'rear_right'),
+        'module names in config order; joints are <name>_steer_joint and <name>_drive_joint')
+    module_x: tuple = parameter((-0.5, 0.5, 0.5, -0.5),
+                                'module x positions in base_link (forward)', unit='m',
+                                low=-100.0, high=100.0)
+    module_y: tuple = parameter((0.5, 0.5, -0.5, -0.5),
+                                'module y positions in base_link (left)', unit='m',
+                                low=-100.0, high=100.0)
+    wheel_radius: float = parameter(0.1, 'wheel radius r', unit='m', low=1e-4, high=10.0)
+    max_wheel_speed: float = parameter(10.0, 'Psi_max, the wheel speed limit (eq. 24)',
+                                       unit='rad/s', low=1e-3, high=1e4)
+    max_wheel_acceleration: float = parameter(
+        20.0, 'bound on every commanded change of wheel speed (safety stops excepted)',
+        unit='rad/s^2', low=1e-3, high=1e5)
+    master_module: str = parameter('rear_left',
+                                   'the master module, whose ground velocity is controlled')
+
+    def __post_init__(self):
+        """Check the ranges; :meth:`geometry` checks that the lists fit together."""
+        check_ranges(self)
+
+    def geometry(self) -> SwerveGeometry:
+        """Return the validated :class:`SwerveGeometry` (ValueError naming the problem)."""
+        return SwerveGeometry.from_lists(list(self.module_names), list(self.module_x),
+                                         list(self.module_y), self.wheel_radius,
+                                         self.max_wheel_speed, self.master_module)
 
 
 def as_complex(xy: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from swerve_icr_ros.core.kinematics import ForwardKinematics, SwerveGeometry
+from swerve_icr_ros.core.parameters import check_ranges, parameter
 from swerve_icr_ros.core.se2 import integrate_body_twist, Pose2D, wrap_angle
 
 
@@ -23,25 +24,28 @@ class PlantConfig:
     """
     Actuator and sensor model.
 
-    Time constants in s: 0 means the command is reached at once. ``max_steer_rate`` in
-    rad/s: 0 means unlimited. Noise standard deviations are in rad (steer angle) and rad/s
-    (wheel rate); ``seed`` makes the noise repeatable.
+    A time constant of 0 means the command is reached at once; a ``max_steer_rate`` of 0
+    means unlimited. ``seed`` makes the encoder noise repeatable (None: a different run
+    each time).
     """
 
-    steer_time_constant: float = 0.05
-    max_steer_rate: float = 6.0
-    drive_time_constant: float = 0.1
-    steer_noise_std: float = 0.0
-    drive_noise_std: float = 0.0
+    steer_time_constant: float = parameter(
+        0.05, 'steer first-order lag; 0 = the command is reached at once', unit='s',
+        low=0.0, high=10.0)
+    max_steer_rate: float = parameter(6.0, 'steer rate limit; 0 = unlimited', unit='rad/s',
+                                      low=0.0, high=1000.0)
+    drive_time_constant: float = parameter(
+        0.1, 'drive first-order lag; 0 = the command is reached at once', unit='s',
+        low=0.0, high=10.0)
+    steer_noise_std: float = parameter(0.0, 'steer encoder noise standard deviation',
+                                       unit='rad', low=0.0, high=1.0)
+    drive_noise_std: float = parameter(0.0, 'wheel rate encoder noise standard deviation',
+                                       unit='rad/s', low=0.0, high=100.0)
     seed: Optional[int] = None
 
     def __post_init__(self):
-        """Reject negative or non-finite model constants."""
-        for name in ('steer_time_constant', 'max_steer_rate', 'drive_time_constant',
-                     'steer_noise_std', 'drive_noise_std'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'{name} must be a finite number >= 0, got {value}')
+        """Reject negative or non-finite model constants, naming them."""
+        check_ranges(self)
 
     @classmethod
     def ideal(cls) -> 'PlantConfig':

@@ -1,16 +1,23 @@
 """
 One IO interface for the drive hardware, with a real and a simulated implementation.
 
-The control code and the ROS adapters talk to a :class:`DriveIO` and never know whether it is
-the SPARK MAX bus (:mod:`swerve_icr_ros.spark.drive_io`) or the plant model
-(:class:`swerve_icr_ros.drive.sim_io.SimDriveIO`). This is the AdvantageKit pattern: inputs are
-read as plain data, outputs are written as plain data.
+The drive loop (:mod:`swerve_icr_ros.drive.loop`) talks to a :class:`DriveIO` and never
+knows whether it is the SPARK MAX bus (:class:`swerve_icr_ros.spark.drive_io.SparkDriveIO`)
+or the plant model (:class:`swerve_icr_ros.drive.sim_io.SimDriveIO`). This is the
+AdvantageKit pattern: outputs are written as plain data, and inputs are read as plain data
+that carry their own health (:class:`DriveInputs`), so nothing asks an implementation for a
+method the other does not have.
 """
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 import math
 from typing import Optional, Sequence
+
+from swerve_icr_ros.core.se2 import Pose2D
+
+#: Device health levels, with diagnostic_msgs' numbers.
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -37,7 +44,8 @@ class ModuleMeasurement:
     What one module reports.
 
     Angles in rad (steer in base_link), rates in rad/s, wheel angle in rad, currents in A
-    (NaN where the device does not report one).
+    (NaN where the device does not report one). ``connected`` is false when the module's
+    devices did not report fresh, plausible values; its numbers are then NaN.
     """
 
     steer_angle: float
@@ -46,6 +54,13 @@ class ModuleMeasurement:
     drive_velocity: float
     drive_current: float = math.nan
     steer_current: float = math.nan
+    connected: bool = True
+
+    @property
+    def usable(self) -> bool:
+        """Whether odometry can use this measurement (connected, finite angles and rate)."""
+        return self.connected and all(math.isfinite(v) for v in (
+            self.steer_angle, self.drive_position, self.drive_velocity))
 
 
 @dataclass(frozen=True)
@@ -53,83 +68,72 @@ class DeviceStatus:
     """
     Health of one device behind the IO, for diagnostics.
 
-    ``level`` uses diagnostic_msgs' numbers: 0 OK, 1 WARN, 2 ERROR, 3 STALE.
+    ``level`` uses diagnostic_msgs' numbers (:data:`OK`, :data:`WARN`, :data:`ERROR`,
+    :data:`STALE`); ``values`` are (key, value) pairs; ``hardware_id`` names the physical
+    device (for example the bus and CAN id).
     """
 
     name: str
     level: int
     message: str
     values: tuple = ()
+    hardware_id: str = ''
+
+
+@dataclass(frozen=True)
+class DriveInputs:
+    """
+    One reading of the whole drive: a measurement per module and the health of each device.
+
+    ``ready`` is true when every device may drive (connected, configured, no fault); while
+    it is false the drive loop holds zero drive. ``ground_truth`` is the true pose and body
+    twist where the IO knows them (the simulation), else None.
+    """
+
+    modules: tuple
+    devices: tuple = ()
+    ready: bool = True
+    ground_truth: Optional[tuple] = None
+
+    def problems(self) -> list:
+        """Return the messages of the devices in ERROR."""
+        return [d.message for d in self.devices if d.level >= ERROR]
 
 
 class DriveIO(ABC):
     """The drive hardware of a swerve robot, one module per entry, in config order."""
-
-    @abstractmethod
-    def write(self, targets: Sequence[ModuleTarget]) -> None:
-        """Send one target per module."""
-
-    @abstractmethod
-    def read(self) -> list:
-        """Return the latest :class:`ModuleMeasurement` of every module."""
-
-    def stop(self) -> None:
-        """Zero every drive and hold every steer angle (the safe state)."""
-        self.write([ModuleTarget.stop()] * self.module_count)
 
     @property
     @abstractmethod
     def module_count(self) -> int:
         """Return the number of modules."""
 
-    def status(self) -> list:
-        """Return a :class:`DeviceStatus` per device; an ideal device has nothing to report."""
-        return []
+    def start(self) -> None:
+        """Bring the hardware up (check, configure); raise RuntimeError naming what failed."""
+
+    @abstractmethod
+    def write(self, targets: Sequence[ModuleTarget]) -> None:
+        """Send one target per module."""
+
+    @abstractmethod
+    def read(self) -> DriveInputs:
+        """Return the latest measurements and device health."""
+
+    def set_enabled(self, enabled: bool) -> None:
+        """Enable or disable the actuators (disabled: they must not move at all)."""
+
+    def describe(self) -> str:
+        """Return a one-line summary for the start-up log."""
+        return f'{self.module_count} modules'
+
+    def stop(self) -> None:
+        """Zero every drive and hold every steer angle (the safe state)."""
+        self.write([ModuleTarget.stop()] * self.module_count)
 
     def close(self) -> None:
         """Release the hardware; after this the robot must be stopped."""
 
 
-class CommandWatchdog:
-    """
-    The latest module targets, and the safe stop once they are older than a timeout.
-
-    Real and simulated hardware take commands the same way: a callback stores the newest
-    targets with their arrival time, and each cycle asks what to send now, which is the
-    stored targets while they are fresh and zero drive with every steer held otherwise.
-    Times are integers in ns from any monotonic clock.
-    """
-
-    def __init__(self, module_count: int, timeout: float):
-        """Start with no command, i.e. stopped; ``timeout`` in s must be > 0."""
-        if not timeout > 0.0:
-            raise ValueError(f'command timeout must be > 0 s, got {timeout}')
-        self.module_count = module_count
-        self.timeout_ns = int(timeout * 1e9)
-        self.fresh = False
-        self.arrival_ns: Optional[int] = None
-        self._targets: Optional[list] = None
-
-    def store(self, targets: Sequence[ModuleTarget], now_ns: int) -> None:
-        """Keep ``targets`` (one per module) as the command that arrived at ``now_ns``."""
-        if len(targets) != self.module_count:
-            raise ValueError(f'expected {self.module_count} targets, got {len(targets)}')
-        self._targets = list(targets)
-        self.arrival_ns = now_ns
-
-    def targets(self, now_ns: int) -> tuple:
-        """
-        Return (the targets to send at ``now_ns``, the change of freshness or None).
-
-        The change is ``'fresh'`` when commands start arriving, ``'stale'`` when they stop
-        (not before the first command ever came), so a node can log each edge once.
-        """
-        fresh = (self.arrival_ns is not None
-                 and now_ns - self.arrival_ns <= self.timeout_ns)
-        change = None
-        if fresh != self.fresh:
-            self.fresh = fresh
-            change = 'fresh' if fresh else 'stale'
-        if fresh:
-            return self._targets, change
-        return [ModuleTarget.stop()] * self.module_count, change
+def start_pose_of(inputs: DriveInputs) -> Optional[Pose2D]:
+    """Return the true pose in ``inputs`` if it has one."""
+    return inputs.ground_truth[0] if inputs.ground_truth is not None else None

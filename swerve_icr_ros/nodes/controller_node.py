@@ -17,6 +17,7 @@ Topics: ``odom`` (nav_msgs/Odometry), ``goal_pose`` (geometry_msgs/PoseStamped) 
 """
 
 import dataclasses
+from dataclasses import dataclass
 import math
 from typing import Optional
 
@@ -30,16 +31,32 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from swerve_icr_ros.core.controller import ControllerConfig, ControllerState, MasterSlaveController
+from swerve_icr_ros.core.parameters import check_ranges, parameter, parameter_specs
 from swerve_icr_ros.nodes.ros_common import (
-    declare, declare_geometry, diagnostic_status, module_commands_message, OK,
+    coerce, declare_config, declare_geometry, diagnostic_status, module_commands_message, OK,
     pose_from_message, run_node, stamp_key, WARN)
 
 #: Watchdog period (s) unless odom_timeout is shorter than twice this.
 WATCHDOG_PERIOD = 0.05
 
-#: The parameters that may change at run time (all but steer_alignment are ControllerConfig).
-TUNABLE = ('kp', 'auto_gain', 'max_auto_kp', 'position_tolerance', 'yaw_tolerance',
-           'steer_alignment')
+#: The parameters that may change at run time, by name.
+TUNABLE = {spec.name: spec for spec in parameter_specs(ControllerConfig)
+           if not spec.read_only}
+
+
+@dataclass(frozen=True)
+class ControllerNodeConfig:
+    """The controller node's own timing."""
+
+    odom_timeout: float = parameter(0.5, 'no valid odometry for this long -> zero drive, '
+                                    'steer held', unit='s', low=0.01, high=60.0)
+    diagnostics_period: float = parameter(0.1, 'seconds between /diagnostics messages; '
+                                          '0 = one per control cycle', unit='s', low=0.0,
+                                          high=60.0)
+
+    def __post_init__(self):
+        """Check the ranges, naming the parameter."""
+        check_ranges(self)
 
 
 class ControllerNode(Node):
@@ -53,33 +70,10 @@ class ControllerNode(Node):
         """
         super().__init__('swerve_controller', **kwargs)
         self.geometry = declare_geometry(self)
-        config = ControllerConfig(
-            kp=declare(self, 'kp', 0.4714,
-                       'k_p (1/s) of u_tilde = k_p (x_d - x); tau = 1/k_p', low=1e-3,
-                       high=100.0),
-            auto_gain=declare(self, 'auto_gain', False,
-                              'take k_p per goal from the exact saturation bound instead'),
-            position_tolerance=declare(self, 'position_tolerance', 0.005,
-                                       'goal reached within this distance (m)', low=0.0,
-                                       high=10.0),
-            yaw_tolerance=declare(self, 'yaw_tolerance', 0.005,
-                                  'goal reached within this heading error (rad)', low=0.0,
-                                  high=math.pi),
-            max_auto_kp=declare(self, 'max_auto_kp', 2.0,
-                                'upper limit (1/s) of the auto gain; the actuator lags make '
-                                'the loop ring above about 1/(4 x drive lag)', low=1e-3,
-                                high=100.0))
-        self.odom_timeout = declare(
-            self, 'odom_timeout', 0.5,
-            'no valid odometry for this long (s) -> zero drive, steer held', low=0.01,
-            high=60.0, read_only=True)
-        self.steer_alignment = declare(
-            self, 'steer_alignment', True,
-            'slow the wheels while measured steer angles (joint_states) lag their commands')
-        self.diagnostics_period = declare(
-            self, 'diagnostics_period', 0.1,
-            'seconds between /diagnostics messages; 0 = one per control cycle', low=0.0,
-            high=60.0, read_only=True)
+        config = declare_config(self, ControllerConfig)
+        node_config = declare_config(self, ControllerNodeConfig)
+        self.odom_timeout = node_config.odom_timeout
+        self.diagnostics_period = node_config.diagnostics_period
         self.controller = MasterSlaveController(self.geometry, config)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
 
@@ -157,7 +151,8 @@ class ControllerNode(Node):
         if self._pending_goal is not None:
             goal, self._pending_goal = self._pending_goal, None
             self._apply_goal(goal, pose)
-        self._alignment_active = self.steer_alignment and measured is not None
+        self._alignment_active = (self.controller.config.steer_alignment
+                                  and measured is not None)
         output = self.controller.update(pose, measured if self._alignment_active else None)
         self.command_pub.publish(module_commands_message(
             self.geometry, msg.header.stamp, output.steer_angles, output.drive_speeds))
@@ -272,7 +267,8 @@ class ControllerNode(Node):
                            if self._last_odom_stamp is not None else 'none'),
             'odom_age': age,
             'steer_alignment': ('active' if self._alignment_active
-                                else 'on, no joint_states' if self.steer_alignment
+                                else 'on, no joint_states'
+                                if self.controller.config.steer_alignment
                                 else 'off'),
             'rejected_odometry': self._rejected_odometry,
         }
@@ -286,8 +282,8 @@ class ControllerNode(Node):
 
     def _config_with(self, parameters) -> ControllerConfig:
         """Return the controller config with ``parameters`` applied (ValueError if unsafe)."""
-        changes = {p.name: p.value for p in parameters
-                   if p.name in TUNABLE and p.name != 'steer_alignment'}
+        changes = {p.name: coerce(TUNABLE[p.name], p.value) for p in parameters
+                   if p.name in TUNABLE}
         return dataclasses.replace(self.controller.config, **changes)
 
     def _validate_parameters(self, parameters) -> SetParametersResult:
@@ -302,9 +298,6 @@ class ControllerNode(Node):
         """Apply accepted changes: a new k_p takes effect at once unless auto gain is on."""
         config = self._config_with(parameters)
         self.controller.config = config
-        for p in parameters:
-            if p.name == 'steer_alignment':
-                self.steer_alignment = bool(p.value)
         if not config.auto_gain and any(p.name == 'kp' for p in parameters):
             self.controller.kp = config.kp
         if any(p.name in TUNABLE for p in parameters):

@@ -8,7 +8,7 @@ The nodes stay thin adapters: they declare parameters through :func:`declare_geo
 
 import math
 import sys
-from typing import Optional, Sequence
+from typing import Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Quaternion
@@ -20,44 +20,85 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.kinematics import GeometryConfig, SwerveGeometry
+from swerve_icr_ros.core.parameters import parameter_specs, ParameterSpec
 from swerve_icr_ros.core.se2 import Pose2D, quaternion_from_yaw, yaw_from_quaternion
-from swerve_icr_ros.drive.interface import CommandWatchdog, ModuleMeasurement, ModuleTarget
+from swerve_icr_ros.drive.interface import ModuleMeasurement, ModuleTarget
 
 #: diagnostic_msgs levels as plain ints (DiagnosticStatus uses bytes).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
 
-def declare(node: Node, name: str, default, description: str, *,
-            low: Optional[float] = None, high: Optional[float] = None,
-            read_only: bool = False):
+def declare(node: Node, spec: ParameterSpec):
     """
-    Declare one parameter with a descriptor and return its value.
+    Declare one parameter from its spec and return its value.
 
-    ``low``/``high`` become the descriptor's range (so ``ros2 param set`` refuses values
-    outside it) and are checked here too, because a parameter file bypasses nothing else.
+    The descriptor carries the description, unit and range (so ``ros2 param describe``
+    shows them and ``ros2 param set`` refuses values outside the range). A floating-point
+    parameter also takes an integer (``kp: 2`` in a file, ``-p kp:=2``), as a user means
+    it, so it is declared with dynamic typing and converted here; any other type is refused
+    with the parameter named.
     """
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
-    if low is not None or high is not None:
-        if isinstance(default, bool) or not isinstance(default, (int, float)):
-            raise TypeError(f'a range needs a numeric parameter: {name}')
-        lo = -sys.float_info.max if low is None else low
-        hi = sys.float_info.max if high is None else high
-        if isinstance(default, int):
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    descriptor = ParameterDescriptor(description=spec.description + unit,
+                                     read_only=spec.read_only)
+    default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+    is_float = spec.type_name in ('double', 'double[]')
+    if spec.low is not None or spec.high is not None:
+        lo = -sys.float_info.max if spec.low is None else spec.low
+        hi = sys.float_info.max if spec.high is None else spec.high
+        if spec.type_name in ('int', 'int[]'):
             descriptor.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi))]
-        else:
+        elif spec.type_name == 'double':
             descriptor.floating_point_range = [FloatingPointRange(
                 from_value=float(lo), to_value=float(hi))]
+    if is_float:
+        descriptor.dynamic_typing = True
     try:
-        value = node.declare_parameter(name, default, descriptor).value
+        value = node.declare_parameter(spec.name, default, descriptor).value
     except ParameterException as error:
         # A wrong type or a value outside the range in a parameter file: name it plainly.
-        raise ValueError(f'parameter {name}: {error}') from error
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError(f'parameter {name} must be a finite number, got {value}')
-    if low is not None and value < low or high is not None and value > high:
-        raise ValueError(f'parameter {name} = {value} is outside [{low}, {high}]')
+        raise ValueError(f'parameter {spec.name}: {error}') from error
+    return coerce(spec, value)
+
+
+def coerce(spec: ParameterSpec, value):
+    """
+    Return ``value`` as the type of ``spec``'s default (an int becomes a float).
+
+    Raises ValueError naming the parameter for any other type mismatch.
+    """
+    expected = spec.type_name
+    if expected == 'double' and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if expected == 'double[]' and isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return tuple(float(v) for v in value)
+    if isinstance(value, (list, tuple)) and expected.endswith('[]'):
+        value = tuple(value)
+    try:
+        actual = _type_name_of(value)
+    except TypeError:
+        actual = type(value).__name__
+    if actual != expected and not (expected.endswith('[]') and value == ()):
+        raise ValueError(f'parameter {spec.name} must be a {expected}, got {value!r}')
     return value
+
+
+def _type_name_of(value) -> str:
+    """Return the ROS type name of a parameter value (as ParameterSpec names them)."""
+    return ParameterSpec('', value, '').type_name
+
+
+def declare_config(node: Node, config_class, **extra):
+    """
+    Declare every parameter of ``config_class`` and return the config built from them.
+
+    ``extra`` passes fields that are not parameters. The config validates itself; its
+    ValueError names the parameter, and ends the node at start.
+    """
+    values = {spec.name: declare(node, spec) for spec in parameter_specs(config_class)}
+    return config_class(**values, **extra)
 
 
 def declare_geometry(node: Node) -> SwerveGeometry:
@@ -66,40 +107,7 @@ def declare_geometry(node: Node) -> SwerveGeometry:
 
     Defaults are the paper's robot. Raises ValueError with the offending parameter named.
     """
-    paper = SwerveGeometry.paper_robot()
-    names = declare(node, 'module_names', list(paper.names),
-                    'module names in config order; joints are <name>_steer_joint and '
-                    '<name>_drive_joint', read_only=True)
-    module_x = declare(node, 'module_x', paper.positions[:, 0].tolist(),
-                       'module x positions in base_link (m, forward)', read_only=True)
-    module_y = declare(node, 'module_y', paper.positions[:, 1].tolist(),
-                       'module y positions in base_link (m, left)', read_only=True)
-    radius = declare(node, 'wheel_radius', paper.wheel_radius, 'wheel radius r (m)',
-                     low=1e-4, high=10.0, read_only=True)
-    max_speed = declare(node, 'max_wheel_speed', paper.max_wheel_speed,
-                        'Psi_max, the wheel speed limit (rad/s)', low=1e-3, high=1e4,
-                        read_only=True)
-    master = declare(node, 'master_module', paper.names[paper.master],
-                     'the master module whose ground velocity is controlled',
-                     read_only=True)
-    return SwerveGeometry.from_lists(list(names), list(module_x), list(module_y), radius,
-                                     max_speed, master)
-
-
-def declare_odometry_frames(node: Node) -> tuple:
-    """
-    Declare ``odom_frame`` and ``base_frame`` (read-only) and return them.
-
-    The odometry's pose is in ``odom_frame`` and its twist in ``base_frame`` (REP-105).
-    Raises ValueError if either is empty.
-    """
-    odom = declare(node, 'odom_frame', 'odom', 'frame of the odometry pose (header.frame_id)',
-                   read_only=True)
-    base = declare(node, 'base_frame', 'base_link',
-                   'frame of the odometry twist (child_frame_id)', read_only=True)
-    if not odom or not base:
-        raise ValueError('parameters odom_frame and base_frame must not be empty')
-    return odom, base
+    return declare_config(node, GeometryConfig).geometry()
 
 
 def module_commands_message(geometry: SwerveGeometry, stamp, steer_angles: Sequence[float],
@@ -125,7 +133,8 @@ def targets_from_module_commands(geometry: SwerveGeometry, msg: JointState) -> l
 
     Joints are matched by name, so their order in the message does not matter. Raises
     ValueError for an unknown joint or missing fields; a module whose drive joint is absent
-    or non-finite gets zero drive, and a missing or NaN steer angle holds.
+    gets zero drive, and a missing steer angle holds (NaN). Values pass as they are: the
+    drive loop clamps them (:func:`swerve_icr_ros.drive.loop.clamp_target`).
     """
     index = {name: i for i, name in enumerate(msg.name)}
     known = {geometry.steer_joint(i) for i in range(geometry.module_count)}
@@ -147,8 +156,7 @@ def targets_from_module_commands(geometry: SwerveGeometry, msg: JointState) -> l
             if k >= len(msg.velocity):
                 raise ValueError(f'{geometry.drive_joint(i)} has no velocity')
             drive = float(msg.velocity[k])
-        targets.append(ModuleTarget(steer if math.isfinite(steer) else math.nan,
-                                    drive if math.isfinite(drive) else 0.0))
+        targets.append(ModuleTarget(steer, drive))
     return targets
 
 
@@ -156,31 +164,20 @@ class ModuleCommandInput:
     """
     The ``module_commands`` subscription of a hardware node, real or simulated.
 
-    The callback only parses and stores; :meth:`targets` is what the node's timer sends:
-    the latest targets while fresh, zero drive with every steer held once they are older
-    than ``timeout``. A malformed message is counted and logged (throttled), never applied.
+    The callback only parses and hands the targets to ``store(targets, now_ns)`` (the drive
+    loop, which clamps and times them). A malformed message is counted and logged
+    (throttled), never applied. ``last_stamp`` is the header stamp of the last good one.
     """
 
-    def __init__(self, node: Node, geometry: SwerveGeometry, timeout: float, clock):
+    def __init__(self, node: Node, geometry: SwerveGeometry, store, clock):
         """Subscribe ``module_commands`` on ``node``; arrival times come from ``clock``."""
-        self.watchdog = CommandWatchdog(geometry.module_count, timeout)
         self.rejected = 0
         self.last_stamp = None
         self._node = node
         self._geometry = geometry
+        self._store = store
         self._clock = clock
-        self._timeout = timeout
         node.create_subscription(JointState, 'module_commands', self._on_message, 10)
-
-    @property
-    def fresh(self) -> bool:
-        """Whether the last :meth:`targets` call found a fresh command."""
-        return self.watchdog.fresh
-
-    @property
-    def arrival_ns(self) -> Optional[int]:
-        """Return the arrival time (ns, the node's steady clock) of the last command."""
-        return self.watchdog.arrival_ns
 
     def _on_message(self, msg: JointState) -> None:
         """Store the message's targets, or count it as rejected."""
@@ -191,18 +188,8 @@ class ModuleCommandInput:
             self._node.get_logger().error(f'rejected module_commands: {error}',
                                           throttle_duration_sec=1.0)
             return
-        self.watchdog.store(targets, self._clock.now().nanoseconds)
+        self._store(targets, self._clock.now().nanoseconds)
         self.last_stamp = msg.header.stamp
-
-    def targets(self, now_ns: int) -> list:
-        """Return the targets to send now, logging once when commands start or stop."""
-        targets, change = self.watchdog.targets(now_ns)
-        if change == 'fresh':
-            self._node.get_logger().info('module_commands arriving: driving')
-        elif change == 'stale':
-            self._node.get_logger().warn(f'no module_commands for {self._timeout:g} s: '
-                                         'zero drive, steer held')
-        return targets
 
 
 def joint_state_message(geometry: SwerveGeometry, stamp,

@@ -1,0 +1,133 @@
+"""
+What the real and the simulated hardware nodes share: one loop, one set of publications.
+
+:class:`DriveNode` declares the geometry, frames and drive-loop parameters, subscribes
+``module_commands`` (the callback only stores, into the drive loop), runs the
+:class:`~swerve_icr_ros.drive.loop.DriveLoop` from one timer on the steady clock, and
+publishes from each tick's sample: ``joint_states``, wheel odometry on ``odom`` and
+``/diagnostics`` (one status per device the IO reports, and one for the node). A subclass
+brings only its IO (:meth:`DriveNode.start_drive`) and, if it needs them, a stamp of its own
+(:meth:`DriveNode.stamp`), a condition to tick (:meth:`DriveNode.ready_to_tick`) and extra
+publications (:meth:`DriveNode.publish_extra`).
+"""
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from swerve_icr_ros.core.frames import FramesConfig
+from swerve_icr_ros.drive.interface import DriveIO, ERROR, OK, WARN
+from swerve_icr_ros.drive.loop import DriveLoop, DriveLoopConfig, DriveSample
+from swerve_icr_ros.nodes.ros_common import (
+    declare_config, declare_geometry, diagnostic_status, joint_state_message,
+    ModuleCommandInput, odometry_message)
+
+#: Seconds between /diagnostics messages (and at once on a change of state).
+DIAGNOSTICS_PERIOD = 1.0
+
+
+class DriveNode(Node):
+    """The skeleton of a hardware node: parameters, the drive loop, its publications."""
+
+    def __init__(self, node_name: str, loop_config_class=DriveLoopConfig, **kwargs):
+        """Declare the geometry, the frames and the drive-loop parameters."""
+        super().__init__(node_name, **kwargs)
+        self.geometry = declare_geometry(self)
+        self.frames = declare_config(self, FramesConfig)
+        self.loop_config = declare_config(self, loop_config_class)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.loop = None
+        self._last_diagnostics_ns = 0
+        self._last_hold = None
+
+    def start_drive(self, io: DriveIO, rate: float, start_pose) -> None:
+        """Build the drive loop on ``io``, the topics, and the timer at ``rate`` Hz."""
+        self.loop = DriveLoop(self.geometry, io, self.loop_config, start_pose)
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self.odom_pub = self.create_publisher(Odometry, 'odom', 10)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.commands = ModuleCommandInput(self, self.geometry, self.loop.command,
+                                           self.steady)
+        self.create_timer(1.0 / rate, self._on_tick, clock=self.steady)
+
+    # ---- hooks for the subclasses -------------------------------------------------------
+
+    def stamp(self):
+        """Return the stamp of this tick's messages (the node's clock)."""
+        return self.get_clock().now().to_msg()
+
+    def ready_to_tick(self, now_ns: int) -> bool:
+        """Return whether the loop may tick now (always, unless a subclass waits)."""
+        return True
+
+    def publish_extra(self, sample: DriveSample, stamp) -> None:
+        """Publish what only this kind of hardware has (nothing by default)."""
+
+    def node_values(self, sample: DriveSample) -> dict:
+        """Return the node status's diagnostic values beyond the shared ones."""
+        return {}
+
+    # ---- the tick -----------------------------------------------------------------------
+
+    def _on_tick(self) -> None:
+        """Tick the drive loop once and publish what it measured."""
+        now = self.steady.now().nanoseconds
+        if not self.ready_to_tick(now):
+            return
+        sample = self.loop.tick(now)
+        self._log(sample)
+        stamp = self.stamp()
+        self.joint_pub.publish(joint_state_message(self.geometry, stamp,
+                                                   sample.inputs.modules))
+        if sample.odometry_updated:
+            self.odom_pub.publish(odometry_message(
+                stamp, sample.pose, sample.body_twist, self.frames.odom_frame,
+                self.frames.base_frame))
+        self.publish_extra(sample, stamp)
+        if sample.hold != self._last_hold:
+            self._last_hold = sample.hold
+            self._last_diagnostics_ns = 0   # publish the change now
+        if now - self._last_diagnostics_ns >= DIAGNOSTICS_PERIOD * 1e9:
+            self._last_diagnostics_ns = now
+            self._publish_diagnostics(sample)
+
+    def _log(self, sample: DriveSample) -> None:
+        """Log the loop's events once each, at their level."""
+        logger = self.get_logger()
+        for level, text in sample.events:
+            # One call site per severity: rclpy refuses to change it at one site.
+            if level >= ERROR:
+                logger.error(text)
+            elif level == WARN:
+                logger.warn(text)
+            else:
+                logger.info(text)
+
+    def _publish_diagnostics(self, sample: DriveSample) -> None:
+        """Publish one status per device and one for the node."""
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        prefix = self.get_fully_qualified_name()
+        for device in sample.inputs.devices:
+            array.status.append(diagnostic_status(
+                f'{prefix}: {device.name}', device.hardware_id or self.get_name(), device.level,
+                device.message, dict(device.values)))
+        if sample.hold in ('', 'no fresh module_commands', 'disabled'):
+            level = OK if not sample.hold else WARN
+        else:
+            level = ERROR
+        message = ('driving' if not sample.hold else
+                   'no fresh module_commands: drive stopped'
+                   if sample.hold == 'no fresh module_commands'
+                   else f'{sample.hold}: every drive stopped')
+        values = {'enabled': sample.enabled, 'hold': sample.hold or 'none',
+                  'rejected_commands': self.commands.rejected,
+                  'clamped_commands': self.loop.clamped_commands,
+                  'odometry_skipped': self.loop.odometry_skipped,
+                  'x': sample.pose.x, 'y': sample.pose.y, 'yaw': sample.pose.theta}
+        values.update(self.node_values(sample))
+        array.status.append(diagnostic_status(f'{prefix}: node', self.get_name(), level,
+                                              message, values))
+        self.diagnostics_pub.publish(array)
