@@ -1,0 +1,117 @@
+"""
+Following a planned reference: feed-forward plus the paper's feedback (eq. 21-23).
+
+With a reference x_r(t) and its velocity x_r_dot(t), the law
+u_tilde = x_r_dot + k_p (x_r - x) (heading error wrapped), u = G^-1 u_tilde (eq. 21)
+gives x_dot = u_tilde (eq. 22), so the error e = x_r - x obeys e_dot = -k_p e: the same
+first-order decay as the paper's law, about a moving reference instead of a fixed goal.
+With x_r fixed at the goal and x_r_dot = 0 it is eq. 23 exactly.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Sequence
+
+import numpy as np
+
+from swerve_icr_ros.core.controller import pose_error
+from swerve_icr_ros.core.kinematics import master_input_from_twist, SwerveGeometry
+from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.motion.limits import u_tilde_from_body_twist
+from swerve_icr_ros.motion.trajectory import Trajectory
+
+
+def tracking_u_tilde(reference: Sequence[float], reference_velocity: Sequence[float],
+                     pose: Pose2D, kp: float) -> np.ndarray:
+    """Return u_tilde = x_r_dot + k_p (x_r - x), heading part of x_r - x wrapped."""
+    error = pose_error(Pose2D(*(float(v) for v in reference)), pose)
+    return np.asarray(reference_velocity, dtype=float) + kp * error
+
+
+def master_input(geometry: SwerveGeometry, u_tilde: Sequence[float],
+                 theta: float) -> np.ndarray:
+    """Return u = G(theta)^-1 u_tilde = (m_dot_mx, m_dot_my, omega) of the master (eq. 21)."""
+    return master_input_from_twist(geometry.positions[geometry.master], theta, u_tilde)
+
+
+@dataclass(frozen=True)
+class BodyTwistCommand:
+    """
+    A velocity command in base_link (REP-103, cmd_vel): v_x, v_y in m/s, omega in rad/s.
+
+    A constant body twist is a circle about a point fixed to the robot; in odom it is
+    u_tilde = (R(theta) (v_x, v_y), omega), which changes with the heading, so convert
+    every cycle at the current heading.
+    """
+
+    vx: float
+    vy: float
+    omega: float
+
+    def __post_init__(self):
+        """Reject a twist that is not finite (NaN or inf would reach the wheels)."""
+        for name in ('vx', 'vy', 'omega'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f'cmd_vel {name} must be a finite number, got {value}')
+
+    def u_tilde(self, theta: float) -> np.ndarray:
+        """Return the state velocity (x_dot, y_dot, theta_dot) in odom at heading theta."""
+        return u_tilde_from_body_twist((self.vx, self.vy, self.omega), theta)
+
+
+@dataclass(frozen=True)
+class TrackingStep:
+    """One cycle of :class:`ReferenceTracker`: the command and the reference it answers."""
+
+    u_tilde: np.ndarray
+    reference: np.ndarray
+    reference_velocity: np.ndarray
+    error: np.ndarray
+    time: float
+    finished: bool
+
+
+class ReferenceTracker:
+    """
+    Track a :class:`Trajectory` on a clock advanced by the odometry's header stamps.
+
+    The reference time advances by (stamp - last stamp) * ``rate`` per cycle, never by the
+    wall clock, so lockstep or faster-than-real-time simulation moves exactly as real time
+    does. ``rate`` in [0, 1] is for steer alignment: passing the last cycle's alignment
+    scale makes the reference wait while the steers turn (at the start and at corners)
+    instead of running away from a robot that cannot follow yet; the feed-forward is then
+    x_r_dot * rate, the velocity of the slowed reference.
+    """
+
+    def __init__(self, trajectory: Trajectory, kp: float):
+        """Start at reference time 0; the first :meth:`update` fixes the clock's origin."""
+        if not (math.isfinite(kp) and kp > 0.0):
+            raise ValueError(f'kp must be a finite number > 0 (1/s), got {kp}')
+        self.trajectory = trajectory
+        self.kp = float(kp)
+        self.time = 0.0
+        self._last_stamp = None
+
+    @property
+    def finished(self) -> bool:
+        """Return True once the reference has reached its end (it then stays there)."""
+        return self.time >= self.trajectory.duration
+
+    def update(self, pose: Pose2D, stamp: float, rate: float = 1.0) -> TrackingStep:
+        """Advance to ``stamp`` (s) and return the feed-forward plus feedback command."""
+        if not pose.is_finite():
+            raise ValueError(f'pose must be finite, got {pose}')
+        if not (math.isfinite(stamp) and math.isfinite(rate)):
+            raise ValueError(f'stamp and rate must be finite, got {stamp}, {rate}')
+        rate = min(1.0, max(0.0, rate))
+        if self._last_stamp is not None and stamp > self._last_stamp:
+            self.time = min(self.time + (stamp - self._last_stamp) * rate,
+                            self.trajectory.duration)
+        if self._last_stamp is None or stamp > self._last_stamp:
+            self._last_stamp = stamp
+        reference, velocity = self.trajectory.sample(self.time)
+        velocity = velocity * rate
+        error = pose_error(Pose2D(*reference.tolist()), pose)
+        return TrackingStep(velocity + self.kp * error, reference, velocity, error,
+                            self.time, self.finished)
