@@ -103,7 +103,7 @@ def test_empty_frame_goal_is_accepted(make_node, probe, spin):
 
 def test_goal_reached_holds_steer(make_node, probe, spin):
     """At the goal the drive is zero and the steer angles stay at their last command."""
-    make_node(ControllerNode)
+    make_node(ControllerNode, odometry_jump_margin=1.0)   # the probe moves the robot at will
     command_after(probe, spin)
     assert goal_verdict(probe, spin, 0.5, 0.0, 0.0) == 'accepted'
     moving = command_after(probe, spin, (0.4, 0.0, 0.0))
@@ -115,8 +115,8 @@ def test_goal_reached_holds_steer(make_node, probe, spin):
          'reached')
 
 
-def test_watchdog_stops_and_resumes(make_node, probe, spin, executor):
-    """Odometry stops: zero drive and WARN; odometry back: the goal is followed again."""
+def test_watchdog_stops_and_aborts(make_node, probe, spin, executor):
+    """Odometry stops: zero drive, WARN, goal aborted; odometry back: still stopped."""
     import time
     node = make_node(ControllerNode, odom_timeout=0.3)
     command_after(probe, spin)
@@ -134,8 +134,12 @@ def test_watchdog_stops_and_resumes(make_node, probe, spin, executor):
     spin(lambda: probe.status('swerve_controller')['level'] == 1, 5.0, 'WARN diagnostics')
     assert probe.status('swerve_controller')['state'] == 'odometry lost'
     resumed = command_after(probe, spin)
-    assert max(abs(v) for v in probe.drive_speeds(resumed)) > 0.1
+    assert probe.drive_speeds(resumed) == [0.0] * N   # no old goal resumes by itself
     spin(lambda: probe.status('swerve_controller')['level'] == 0, 5.0, 'OK diagnostics')
+    values = probe.status('swerve_controller')
+    assert (values['goal_status'], values['goal_reason']) == ('ABORTED', 'odometry lost')
+    assert goal_verdict(probe, spin, 1.0, 0.0, 0.0) == 'accepted'   # a new goal drives
+    assert max(abs(v) for v in probe.drive_speeds(command_after(probe, spin))) > 0.1
 
 
 def test_non_finite_odometry_counts_as_missing(make_node, probe, spin):

@@ -1,19 +1,22 @@
 """
 The ``swerve_controller`` node: odometry in, the master-slave wheel commands out.
 
-A thin adapter over :class:`~swerve_icr_ros.core.controller.MasterSlaveController`. Every
-odometry message is answered at once by one ``module_commands`` message carrying the same
-header stamp, so a command follows the odometry it answers with the least delay and anyone
-can tell which odometry a command answers. Goals (``goal_pose``) and measured steer angles
-(``joint_states``) are only stored by their callbacks; the odometry handler applies them.
+A thin adapter over :class:`~swerve_icr_ros.core.commander.Commander` (which checks goals
+and odometry and keeps each goal's status) and the
+:class:`~swerve_icr_ros.core.controller.MasterSlaveController`. Every odometry message is
+answered at once by one ``module_commands`` message with the same header stamp, so a
+command follows the odometry it answers with the least delay. Goals (``goal_pose``) and
+measured steer angles (``joint_states``) are checked and stored by their callbacks; the
+odometry handler applies them.
 
-A watchdog on the steady clock stops the robot (zero drive, steer held) when no valid
-odometry came for ``odom_timeout`` and reports WARN on ``/diagnostics``; fresh odometry
-resumes the goal.
+Safety: no valid odometry for ``odom_timeout`` aborts the goal and stops the robot (zero
+drive, steer held) until a new goal; ``~/cancel`` drops the goal; on SIGINT/SIGTERM the
+node publishes zero drive before it exits; while another node also publishes
+``module_commands`` it warns (the hardware nodes hold zero drive then).
 
-Topics: ``odom`` (nav_msgs/Odometry), ``goal_pose`` (geometry_msgs/PoseStamped) and
-``joint_states`` (sensor_msgs/JointState) in; ``module_commands`` (sensor_msgs/JointState),
-``~/icr`` (geometry_msgs/PointStamped, while the robot turns) and ``/diagnostics`` out.
+Topics: ``odom``, ``goal_pose``, ``joint_states`` in; ``module_commands``, ``~/icr``
+(while the robot turns), ``~/goal_status`` (action_msgs/GoalStatusArray, transient local)
+and ``/diagnostics`` out. Service: ``~/cancel`` (std_srvs/Trigger).
 """
 
 import dataclasses
@@ -21,6 +24,7 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
+from action_msgs.msg import GoalInfo, GoalStatus as GoalStatusMessage, GoalStatusArray
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
@@ -28,13 +32,19 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
-from swerve_icr_ros.core.controller import ControllerConfig, ControllerState, MasterSlaveController
+from swerve_icr_ros.core.commander import Commander, CommanderConfig, GoalStatus
+from swerve_icr_ros.core.controller import (ControllerConfig, ControllerState,
+                                            MasterSlaveController)
+from swerve_icr_ros.core.frames import FramesConfig
 from swerve_icr_ros.core.parameters import check_ranges, parameter, parameter_specs
 from swerve_icr_ros.nodes.ros_common import (
     coerce, declare_config, declare_geometry, diagnostic_status, module_commands_message, OK,
-    pose_from_message, run_node, stamp_key, WARN)
+    pose_from_message, run_node, stamp_key, stamp_ns, WARN)
 
 #: Watchdog period (s) unless odom_timeout is shorter than twice this.
 WATCHDOG_PERIOD = 0.05
@@ -43,13 +53,18 @@ WATCHDOG_PERIOD = 0.05
 TUNABLE = {spec.name: spec for spec in parameter_specs(ControllerConfig)
            if not spec.read_only}
 
+#: ~/goal_status: the last status stays for a subscriber that joins late.
+STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 
 @dataclass(frozen=True)
 class ControllerNodeConfig:
     """The controller node's own timing."""
 
     odom_timeout: float = parameter(0.5, 'no valid odometry for this long -> zero drive, '
-                                    'steer held', unit='s', low=0.01, high=60.0)
+                                    'steer held, goal aborted', unit='s', low=0.01,
+                                    high=60.0)
     diagnostics_period: float = parameter(0.1, 'seconds between /diagnostics messages; '
                                           '0 = one per control cycle', unit='s', low=0.0,
                                           high=60.0)
@@ -63,59 +78,84 @@ class ControllerNode(Node):
     """Drives the robot to the latest accepted goal with the master-slave controller."""
 
     def __init__(self, **kwargs):
-        """
-        Declare and validate the parameters, then wire topics and the watchdog.
-
-        Raises ValueError naming the parameter when one is out of range or inconsistent.
-        """
+        """Declare and validate the parameters (ValueError naming one), then wire topics."""
         super().__init__('swerve_controller', **kwargs)
         self.geometry = declare_geometry(self)
-        config = declare_config(self, ControllerConfig)
-        node_config = declare_config(self, ControllerNodeConfig)
-        self.odom_timeout = node_config.odom_timeout
-        self.diagnostics_period = node_config.diagnostics_period
-        self.controller = MasterSlaveController(self.geometry, config)
+        self.frames = declare_config(self, FramesConfig)
+        self.timing = declare_config(self, ControllerNodeConfig)
+        controller = MasterSlaveController(self.geometry,
+                                           declare_config(self, ControllerConfig))
+        self.commander = Commander(controller, declare_config(self, CommanderConfig),
+                                   self.frames.odom_frame)
+        self.controller = controller
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-
         self._steer_index = {self.geometry.steer_joint(i): i
                              for i in range(self.geometry.module_count)}
-        self._odom_frame: Optional[str] = None
         self._last_odom_ns: Optional[int] = None
         self._last_odom_stamp = None
-        self._odom_lost = True
-        self._rejected_odometry = 0
-        self._pending_goal: Optional[PoseStamped] = None
-        self._goal_key = None
-        self._goal_stamp = ''
-        self._goal_result = 'none'
         self._steer_angles: Optional[np.ndarray] = None
         self._steer_ns: Optional[int] = None
         self._alignment_active = False
-        self._ever_tracked = False
-        self._last_state = self.controller.state
-        self._output = self.controller.hold()
+        self._goal_key = None
+        self._goal_stamp, self._goal_result = '', 'none'
+        self._last_state = controller.state
+        self._output = controller.hold()
         self._last_diagnostics_ns = 0
+        self._wire()
+        self.get_logger().info(
+            f'master {self.geometry.names[self.geometry.master]}, k_p = '
+            f'{controller.config.kp:g} 1/s; waiting for odometry on '
+            f'{self.resolve_topic_name("odom")}')
 
+    def _wire(self) -> None:
+        """Create the publishers, subscriptions, service, timers and parameter callbacks."""
         self.command_pub = self.create_publisher(JointState, 'module_commands', 10)
         self.icr_pub = self.create_publisher(PointStamped, '~/icr', 10)
+        self.status_pub = self.create_publisher(GoalStatusArray, '~/goal_status', STATUS_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Odometry, 'odom', self._on_odometry, 10)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, 10)
-        self.watchdog_period = min(WATCHDOG_PERIOD, self.odom_timeout / 2.0)
+        self.create_service(Trigger, '~/cancel', self._on_cancel)
+        self.watchdog_period = min(WATCHDOG_PERIOD, self.timing.odom_timeout / 2.0)
         self.create_timer(self.watchdog_period, self._on_watchdog, clock=self.steady)
+        self.create_timer(1.0, self._check_commanders, clock=self.steady)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self.get_logger().info(
-            f'master {self.geometry.names[self.geometry.master]}, k_p = {config.kp:g} 1/s'
-            f'{" (auto gain)" if config.auto_gain else ""}; waiting for odometry on '
-            f'{self.resolve_topic_name("odom")}')
 
-    # ---- callbacks: store -------------------------------------------------------------
+    # ---- callbacks: check and store ---------------------------------------------------
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        """Store the goal; the next odometry message checks and applies it."""
-        self._pending_goal = msg
+        """Check the goal now; an accepted one starts on the next odometry message."""
+        goal = pose_from_message(msg.pose)
+        key = (stamp_key(msg.header.stamp), msg.header.frame_id, goal)
+        if key == self._goal_key and stamp_ns(msg.header.stamp) > 0:
+            return  # the same goal again (send_goal repeats until confirmed)
+        self._goal_key = key
+        q = msg.pose.orientation
+        if not math.isfinite(msg.pose.position.z):
+            goal = dataclasses.replace(goal, x=math.nan)
+        record = self.commander.submit_goal(
+            goal, msg.header.frame_id, stamp_ns(msg.header.stamp),
+            self.get_clock().now().nanoseconds, math.hypot(q.x, q.y, q.z, q.w))
+        self._goal_stamp = key[0]
+        if record.status is GoalStatus.ABORTED:
+            self._goal_result = record.reason
+            self.get_logger().error(f'goal {record.reason}; the robot keeps what it was doing')
+        else:
+            self._goal_result = 'accepted'
+            self.get_logger().info(f'goal accepted: x={goal.x:.4g} m, y={goal.y:.4g} m, '
+                                   f'yaw={goal.theta:.4g} rad')
+        self._publish_status_changes()
+        self._last_diagnostics_ns = 0   # report the outcome at once
+
+    def _on_cancel(self, request, response):
+        """Drop the goal and stop; CANCELED."""
+        response.success = self.commander.cancel()
+        response.message = 'canceled' if response.success else 'nothing to cancel'
+        self.get_logger().info(f'cancel: {response.message}')
+        self._publish_status_changes()
+        return response
 
     def _on_joint_states(self, msg: JointState) -> None:
         """Store the measured steer angles, if the message has all of them and they are finite."""
@@ -133,27 +173,22 @@ class ControllerNode(Node):
     def _on_odometry(self, msg: Odometry) -> None:
         """Answer one odometry message with one module_commands message (same stamp)."""
         pose = pose_from_message(msg.pose.pose)
-        if not pose.is_finite():
-            self._rejected_odometry += 1
-            self.get_logger().warn(f'rejected odometry with non-finite pose {pose}',
-                                   throttle_duration_sec=1.0)
+        problem = self.commander.odometry_problem(pose, msg.header.frame_id)
+        if problem:
+            self.commander.rejected_odometry += 1
+            self.get_logger().warn(f'rejected odometry: {problem}', throttle_duration_sec=1.0)
             return
         now = self.steady.now().nanoseconds
-        if self._odom_lost and self._last_odom_ns is not None:
-            self.get_logger().info('odometry is back: resuming')
-        self._odom_lost = False
-        self._last_odom_ns = now
-        self._last_odom_stamp = msg.header.stamp
-        self._odom_frame = msg.header.frame_id
+        if not self.commander.odometry_valid and self._last_odom_ns is not None:
+            self.get_logger().info('odometry is back: stopped until a new goal')
+        self._last_odom_ns, self._last_odom_stamp = now, msg.header.stamp
         measured = self._fresh_steer_angles(now)
-        if self.controller.goal is None and not self._ever_tracked and measured is not None:
+        if self.controller.goal is None and measured is not None:
             self.controller.steering.reset(measured)   # hold the wheels where they are
-        if self._pending_goal is not None:
-            goal, self._pending_goal = self._pending_goal, None
-            self._apply_goal(goal, pose)
         self._alignment_active = (self.controller.config.steer_alignment
                                   and measured is not None)
-        output = self.controller.update(pose, measured if self._alignment_active else None)
+        output = self.commander.update(pose, stamp_ns(msg.header.stamp),
+                                       measured if self._alignment_active else None)
         self.command_pub.publish(module_commands_message(
             self.geometry, msg.header.stamp, output.steer_angles, output.drive_speeds))
         if output.icr is not None:
@@ -163,45 +198,15 @@ class ControllerNode(Node):
             self.icr_pub.publish(icr)
         self._output = output
         self._log_state_change(output)
-        if self.diagnostics_period == 0.0:
+        self._publish_status_changes()
+        if self.timing.diagnostics_period == 0.0:
             self._publish_diagnostics(now)
 
     def _fresh_steer_angles(self, now: int) -> Optional[np.ndarray]:
         """Return the measured steer angles if they are younger than odom_timeout."""
-        if self._steer_ns is None or now - self._steer_ns > self.odom_timeout * 1e9:
+        if self._steer_ns is None or now - self._steer_ns > self.timing.odom_timeout * 1e9:
             return None
         return self._steer_angles
-
-    def _apply_goal(self, msg: PoseStamped, pose) -> None:
-        """Check a stored goal against the odometry frame and start driving to it."""
-        goal = pose_from_message(msg.pose)
-        frame = msg.header.frame_id
-        q = msg.pose.orientation
-        key = (stamp_key(msg.header.stamp), frame, goal)
-        if key == self._goal_key and msg.header.stamp.sec + msg.header.stamp.nanosec > 0:
-            return  # the same goal again (send_goal repeats until confirmed)
-        self._goal_stamp = key[0]
-        reason = None
-        if not goal.is_finite() or not math.isfinite(msg.pose.position.z):
-            reason = f'goal is not finite ({goal})'
-        elif math.hypot(q.x, q.y, q.z, q.w) < 1e-6:
-            reason = 'goal orientation is a zero quaternion (no yaw)'
-        elif frame not in ('', self._odom_frame):
-            reason = (f"goal frame '{frame}' is neither empty nor the odometry frame "
-                      f"'{self._odom_frame}'")
-        if reason is not None:
-            self._goal_result = f'rejected: {reason}'
-            self.get_logger().error(f'goal rejected: {reason}; keeping the previous goal')
-        else:
-            kp = self.controller.set_goal(goal, pose)
-            self._goal_key = key
-            self._ever_tracked = True
-            self._goal_result = 'accepted'
-            self.get_logger().info(
-                f'goal accepted: x={goal.x:.4g} m, y={goal.y:.4g} m, yaw={goal.theta:.4g} rad '
-                f'from ({pose.x:.4g}, {pose.y:.4g}, {pose.theta:.4g}); k_p = {kp:.4g} 1/s, '
-                f'tau = {1.0 / kp:.3g} s')
-        self._last_diagnostics_ns = 0   # report the outcome at once
 
     def _log_state_change(self, output) -> None:
         """Log once when the goal is reached or left."""
@@ -216,34 +221,60 @@ class ControllerNode(Node):
             self.get_logger().info('pushed off the goal: tracking again')
         self._last_state = output.state
 
-    # ---- timer: watchdog and diagnostics ----------------------------------------------
+    def _publish_status_changes(self) -> None:
+        """Publish the newest goal record on ~/goal_status and log aborts with their reason."""
+        changes = self.commander.changes()
+        for record in changes:
+            if record.status is GoalStatus.ABORTED and record.reason.startswith('rejected'):
+                continue  # logged where it was judged
+            if record.status in (GoalStatus.ABORTED, GoalStatus.CANCELED):
+                self.get_logger().warn(f'goal {record.status.name}: {record.reason}')
+        if changes:
+            record = changes[-1]
+            status = GoalStatusMessage(status=int(record.status), goal_info=GoalInfo(
+                stamp=Time(nanoseconds=record.stamp_ns).to_msg()))
+            status.goal_info.goal_id.uuid = list(record.goal_id)
+            self.status_pub.publish(GoalStatusArray(status_list=[status]))
+
+    # ---- timers: watchdog, other commanders, diagnostics --------------------------------
 
     def _on_watchdog(self) -> None:
-        """Stop the robot while odometry is missing; publish diagnostics when due."""
+        """Stop the robot and abort the goal while odometry is missing; diagnostics."""
         now = self.steady.now().nanoseconds
         stale = (self._last_odom_ns is None
-                 or now - self._last_odom_ns > self.odom_timeout * 1e9)
+                 or now - self._last_odom_ns > self.timing.odom_timeout * 1e9)
         if stale:
-            if not self._odom_lost:
-                self.get_logger().warn(
-                    f'no odometry for {self.odom_timeout:g} s: zero drive, steer held')
-            self._odom_lost = True
-            n = self.geometry.module_count
-            self.command_pub.publish(module_commands_message(
-                self.geometry, self.get_clock().now().to_msg(), [math.nan] * n, [0.0] * n))
-        period_ns = (self.diagnostics_period or self.watchdog_period) * 1e9
+            if self.commander.odometry_valid:
+                self.get_logger().warn(f'no odometry for {self.timing.odom_timeout:g} s: '
+                                       'zero drive, steer held, goal aborted')
+            self.commander.odometry_lost()
+            self._publish_status_changes()
+            self.publish_stop()
+        period_ns = (self.timing.diagnostics_period or self.watchdog_period) * 1e9
         if now - self._last_diagnostics_ns >= period_ns or (
-                self.diagnostics_period == 0.0 and stale):
+                self.timing.diagnostics_period == 0.0 and stale):
             self._publish_diagnostics(now)
 
+    def publish_stop(self) -> None:
+        """Publish zero drive with every steer held (the immediate safety stop)."""
+        n = self.geometry.module_count
+        self.command_pub.publish(module_commands_message(
+            self.geometry, self.get_clock().now().to_msg(), [math.nan] * n, [0.0] * n))
+
+    def _check_commanders(self) -> None:
+        """Warn while another node publishes module_commands too."""
+        others = self.count_publishers(self.resolve_topic_name('module_commands')) - 1
+        if others > 0:
+            self.get_logger().warn(f'{others} other publisher(s) on module_commands: the '
+                                   'hardware holds zero drive until one is left')
+
     def _publish_diagnostics(self, now: int) -> None:
-        """Publish the state, error, k_p, scale, master input u and the last goal's outcome."""
+        """Publish the state, error, k_p, scales, master input u and the goal's fate."""
         self._last_diagnostics_ns = now
-        out = self._output
-        goal = self.controller.goal
-        if self._odom_lost:
+        out, goal, record = self._output, self.controller.goal, self.commander.record
+        if not self.commander.odometry_valid and self._last_odom_ns is not None:
             level, state = WARN, 'odometry lost'
-            message = (f'no odometry for > {self.odom_timeout:g} s on '
+            message = (f'no valid odometry for > {self.timing.odom_timeout:g} s on '
                        f'{self.resolve_topic_name("odom")}: stopped')
         else:
             level, state = OK, self.controller.state.value
@@ -262,15 +293,15 @@ class ControllerNode(Node):
             'goal_y': goal.y if goal is not None else 'none',
             'goal_yaw': goal.theta if goal is not None else 'none',
             'last_goal_stamp': self._goal_stamp, 'last_goal_result': self._goal_result,
-            'goal_pending': self._pending_goal is not None,
+            'goal_status': record.status.name if record is not None else 'none',
+            'goal_reason': record.reason if record is not None else '',
             'odom_stamp': (stamp_key(self._last_odom_stamp)
                            if self._last_odom_stamp is not None else 'none'),
             'odom_age': age,
             'steer_alignment': ('active' if self._alignment_active
                                 else 'on, no joint_states'
-                                if self.controller.config.steer_alignment
-                                else 'off'),
-            'rejected_odometry': self._rejected_odometry,
+                                if self.controller.config.steer_alignment else 'off'),
+            'rejected_odometry': self.commander.rejected_odometry,
         }
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
@@ -278,7 +309,7 @@ class ControllerNode(Node):
                                           level, message, values)]
         self.diagnostics_pub.publish(array)
 
-    # ---- parameters at run time -------------------------------------------------------
+    # ---- parameters at run time, and the end -------------------------------------------
 
     def _config_with(self, parameters) -> ControllerConfig:
         """Return the controller config with ``parameters`` applied (ValueError if unsafe)."""
@@ -303,6 +334,13 @@ class ControllerNode(Node):
         if any(p.name in TUNABLE for p in parameters):
             self.get_logger().info(
                 'parameters changed: ' + ', '.join(f'{p.name}={p.value}' for p in parameters))
+
+    def on_shutdown(self) -> None:
+        """Stop the robot before the node goes: zero drive, the goal canceled."""
+        self.commander.cancel()
+        self._publish_status_changes()
+        for _ in range(3):   # the hardware must not wait for its command timeout
+            self.publish_stop()
 
 
 def main(args=None):

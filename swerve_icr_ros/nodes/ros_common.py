@@ -7,6 +7,7 @@ The nodes stay thin adapters: they declare parameters through :func:`declare_geo
 """
 
 import math
+import signal
 import sys
 from typing import Sequence
 
@@ -18,6 +19,7 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from swerve_icr_ros.core.kinematics import GeometryConfig, SwerveGeometry
@@ -267,32 +269,48 @@ def _format(value) -> str:
     return str(value)
 
 
+class ShutdownRequested(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived: stop spinning, let the node stop the robot, exit 0."""
+
+
+def _request_shutdown(signum, frame):
+    """Turn SIGINT/SIGTERM into :class:`ShutdownRequested` in the main thread."""
+    raise ShutdownRequested(signal.Signals(signum).name)
+
+
 def run_node(node_class, args=None) -> int:
     """
     Create ``node_class()``, spin it until SIGINT/SIGTERM, and return an exit code.
 
     0 on a signal or a normal end; 1 when the node cannot start (bad parameters, hardware
     that does not answer): the reason is logged and the process ends, nothing half-runs.
+    The signals are handled here rather than by rclpy, so that the context is still valid
+    when the node's ``on_shutdown()`` runs: the controller publishes its zero-drive command
+    and the hardware disables its motor controllers before the process ends. A signal
+    during start-up (a SPARK being configured) is a clean exit too.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, _request_shutdown) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0
+    interrupted = False
     try:
         node = node_class()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        interrupted = True
     except (ValueError, RuntimeError) as error:
-        if node is not None and not rclpy.ok():
-            # A signal shut the context down while spin was building its wait set; rclpy
-            # then raises RCLError ('context is not valid') instead of ExternalShutdown.
-            pass
-        else:
-            name = node.get_name() if node is not None else node_class.__name__
-            rclpy.logging.get_logger(name).fatal(f'cannot run: {error}')
-            code = 1
+        name = node.get_name() if node is not None else node_class.__name__
+        rclpy.logging.get_logger(name).fatal(f'cannot run: {error}')
+        code = 1
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        try:
+            if node is not None:
+                if interrupted and hasattr(node, 'on_shutdown'):
+                    node.on_shutdown()
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
     return code
