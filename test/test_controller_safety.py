@@ -90,9 +90,9 @@ def test_odometry_jump_stops_and_aborts(make_node, probe, spin):
     assert probe.drive_speeds(command_after(probe, spin, (10.0, 0.0, 0.0))) == [0.0] * N
 
 
-def status_subscription(probe, statuses):
-    """Subscribe the controller's ~/goal_status with its QoS (transient local)."""
-    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+def status_subscription(probe, statuses, depth=10):
+    """Subscribe ~/goal_status, transient local (a deep queue: see every transition)."""
+    qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
     probe.node.create_subscription(GoalStatusArray, 'swerve_controller/goal_status',
                                    lambda m: statuses.append(m.status_list[0].status), qos)
@@ -111,7 +111,7 @@ def test_goal_status_transitions_and_late_subscriber(make_node, probe, spin):
     assert statuses[:3] == [GoalStatus.STATUS_ACCEPTED, GoalStatus.STATUS_EXECUTING,
                             GoalStatus.STATUS_SUCCEEDED]
     late = []
-    status_subscription(probe, late)
+    status_subscription(probe, late, depth=1)
     spin(lambda: late, 5.0, 'the last status for a late subscriber')
     assert late == [GoalStatus.STATUS_SUCCEEDED]
 
