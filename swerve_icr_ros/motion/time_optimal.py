@@ -141,7 +141,7 @@ class TimeOptimalPlanner:
 
     def line_profile(self, q0: np.ndarray, delta: np.ndarray) -> tuple:
         """Return (s grid, x = s_dot^2 on it) of the time-optimal rest-to-rest profile."""
-        s = np.linspace(0.0, 1.0, self.samples + 1)
+        s = line_grid(self.samples)
         limit, c, cp = self.velocity_limit(q0, delta, s)
         limit[0] = limit[-1] = 0.0
         a = self.max_wheel_acceleration
@@ -150,9 +150,22 @@ class TimeOptimalPlanner:
         with np.errstate(divide='ignore', invalid='ignore'):
             reach = np.where(c > 0.0, a / c, np.inf)         # a / c_i
             bend = np.where(c > 0.0, cp / c, 0.0)            # c_i' / c_i
-        forward = _forward_pass(limit, reach, bend, 2.0 / self.samples)
-        backward = _forward_pass(limit[::-1], reach[::-1], -bend[::-1], 2.0 / self.samples)
+        two_h = 2.0 * np.diff(s)
+        forward = _forward_pass(limit, reach, bend, two_h)
+        backward = _forward_pass(limit[::-1], reach[::-1], -bend[::-1], two_h[::-1])
         return s, np.minimum(forward, backward[::-1])
+
+
+def line_grid(samples: int, refinement: int = 12) -> np.ndarray:
+    """
+    Return the s grid of a line: ``samples`` equal steps, the first and last halved again and
+    again (``refinement`` times), so that the short ramps out of and into rest are resolved
+    (at 2 in/s the wheels reach speed in 0.7 mm of a 2 m lane).
+    """
+    h = 1.0 / samples
+    ends = h * 0.5 ** np.arange(refinement, 0, -1)
+    return np.concatenate(([0.0], ends, np.linspace(h, 1.0 - h, samples - 1),
+                           1.0 - ends[::-1], [1.0]))
 
 
 def _acceleration_limit(a: float, c: np.ndarray, cp: np.ndarray) -> np.ndarray:
@@ -173,7 +186,7 @@ def _acceleration_limit(a: float, c: np.ndarray, cp: np.ndarray) -> np.ndarray:
 
 
 def _forward_pass(limit: np.ndarray, reach: np.ndarray, bend: np.ndarray,
-                  two_h: float) -> np.ndarray:
+                  two_h: np.ndarray) -> np.ndarray:
     """
     Integrate x' = 2 s_ddot with the largest s_ddot every wheel allows, keeping x <= X.
 
@@ -185,12 +198,12 @@ def _forward_pass(limit: np.ndarray, reach: np.ndarray, bend: np.ndarray,
     reversed time.
     """
     with np.errstate(divide='ignore', invalid='ignore'):
-        denominator = 1.0 + two_h * bend
+        denominator = 1.0 + two_h[:, None] * bend[1:]
         usable = denominator > 0.0
-        end_reach = np.where(usable, reach / denominator, np.inf)
-        end_bend = np.where(usable, bend / denominator, 0.0)
+        end_reach = np.where(usable, reach[1:] / denominator, np.inf)
+        end_bend = np.where(usable, bend[1:] / denominator, 0.0)
     lines = np.concatenate((np.stack((reach[:-1], bend[:-1]), axis=-1),
-                            np.stack((end_reach[1:], end_bend[1:]), axis=-1)), axis=1)
+                            np.stack((end_reach, end_bend), axis=-1)), axis=1)
     if not np.any(lines[:, :, 1]):
         # No wheel speed changes along the line (no turn): the acceleration is the same at
         # every x, and x_j = min over k <= j of X_k + (S_j - S_k), S the summed 2h s_ddot.
@@ -227,12 +240,13 @@ def _integrate(limit, ra, ba, rb, bb, exceptions, two_h) -> np.ndarray:
     """Step x_{j+1} = min(X_{j+1}, x_j + 2h s_ddot_j) with s_ddot_j the step's bound at x_j."""
     x = [0.0] * len(limit)
     caps = limit.tolist()
+    steps = two_h.tolist()
     current = 0.0
     for j in range(len(caps) - 1):
         if j in exceptions:
             acceleration = min(r - current * b for r, b in exceptions[j])
         else:
             acceleration = min(ra[j] - current * ba[j], rb[j] - current * bb[j])
-        current = min(caps[j + 1], max(0.0, current + two_h * acceleration))
+        current = min(caps[j + 1], max(0.0, current + steps[j] * acceleration))
         x[j + 1] = current
     return np.array(x)
