@@ -158,9 +158,11 @@ class TimeOptimalPlanner:
 
 def line_grid(samples: int, refinement: int = 12) -> np.ndarray:
     """
-    Return the s grid of a line: ``samples`` equal steps, the first and last halved again and
-    again (``refinement`` times), so that the short ramps out of and into rest are resolved
-    (at 2 in/s the wheels reach speed in 0.7 mm of a 2 m lane).
+    Return the s grid of a line: ``samples`` equal steps, the end steps split finer.
+
+    The first and last step are halved again and again (``refinement`` times), so that the
+    short ramps out of and into rest are resolved (at 2 in/s the wheels reach speed within
+    0.7 mm of a 2 m lane).
     """
     h = 1.0 / samples
     ends = h * 0.5 ** np.arange(refinement, 0, -1)
