@@ -79,6 +79,17 @@ def _interval_speeds(t: np.ndarray, centre: np.ndarray, window: float) -> np.nda
     return np.hypot(*(at[1] - at[0]).T) / np.maximum(hi - lo, 1e-12)
 
 
+def sensor_speeds(times, poses, footprint, window: float = 0.1) -> np.ndarray:
+    """Return the footprint centre's speed over each recorded interval (N - 1,), m/s."""
+    t, pose = np.asarray(times, float), np.asarray(poses, float)
+    box = np.asarray(footprint, float)
+    centre = 0.5 * (box[:2] + box[2:])
+    cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    centres = pose[:, :2] + np.column_stack([cos * centre[0] - sin * centre[1],
+                                             sin * centre[0] + cos * centre[1]])
+    return _interval_speeds(t, centres, window)
+
+
 def _densify(t, pose, reach, step):
     """Return dense times, poses and the index of the recorded interval of each sample."""
     travel = np.hypot(*np.diff(pose[:, :2], axis=0).T) + np.abs(np.diff(pose[:, 2])) * reach
@@ -189,11 +200,7 @@ def verify_survey(times: Sequence[float], poses: np.ndarray, footprint: Sequence
     nx, ny, hx, hy, xc, yc = _grid(area, cell_size)
     radius = 0.5 * contact_width
     box = np.asarray(footprint, float)
-    centre = 0.5 * (box[:2] + box[2:])
-    cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-    centres = pose[:, :2] + np.column_stack([cos * centre[0] - sin * centre[1],
-                                             sin * centre[0] + cos * centre[1]])
-    speeds = _interval_speeds(t, centres, speed_window)
+    speeds = sensor_speeds(t, pose, box, speed_window)
     at_speed = np.abs(speeds - survey_speed) <= speed_tolerance * survey_speed
     corners = np.array([[box[0], box[1]], [box[2], box[3]], [box[0], box[3]], [box[2], box[1]]])
     reach = float(np.max(np.hypot(*np.vstack([corners, wheels]).T))) + radius
