@@ -11,15 +11,35 @@ import pytest
 from swerve_icr_ros.drive.interface import ModuleTarget
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.bus_load import estimate_bus_load, frame_bits
-from swerve_icr_ros.spark.drive_io import (drive_configuration, ERROR, OK, SparkDriveConfig,
-                                           SparkDriveIO, SparkModule, SparkStartupError,
-                                           steer_configuration)
+from swerve_icr_ros.drive.interface import ERROR, OK
+from swerve_icr_ros.spark.config import (drive_configuration, SparkDriveConfig, SparkModule,
+                                         steer_configuration)
+from swerve_icr_ros.spark.drive_io import SparkDriveIO, SparkStartupError
 from swerve_icr_ros.spark.emulator import (CIM_DRIVE, EmulatedSpark, PG71_STEER,
                                            SparkMaxEmulator)
 
 MODULES = (SparkModule('left', drive_id=1, steer_id=2, steer_offset=1.0),
            SparkModule('right', drive_id=3, steer_id=4, steer_offset=5.5,
                        drive_inverted=True, steer_inverted=True))
+WRITE_RATE = 50.0  # Hz, what drive_for() calls write() at
+# Emulated SPARKs broadcast their unique id every 50 ms, so start() needs to listen 0.15 s.
+FAST_UNIQUE_ID = {'unique_id_wait': 0.15}
+TEST_CONFIG = SparkDriveConfig(**FAST_UNIQUE_ID)
+
+
+def ready(io):
+    """Return ``read().ready``: every device usable."""
+    return io.read().ready
+
+
+def statuses(io):
+    """Return ``{name: DeviceStatus}`` of the latest read()."""
+    return {s.name: s for s in io.read().devices}
+
+
+def measurements(io):
+    """Return the module measurements of the latest read()."""
+    return io.read().modules
 
 
 def wait_until(predicate, timeout=2.0, period=0.01):
@@ -60,17 +80,19 @@ def emulated_devices(modules, overrides):
 class Rig:
     """A virtual bus with an emulator on one end and a SparkDriveIO on the other."""
 
-    def __init__(self, modules=MODULES, config=SparkDriveConfig(), overrides=None,
-                 io_bus=None, logger=None):
+    def __init__(self, modules=MODULES, config=TEST_CONFIG, overrides=None,
+                 io_bus=None, logger=None, **io_options):
         channel = f'spark-test-{uuid.uuid4().hex}'
         self.emulator_bus = can.Bus(interface='virtual', channel=channel)
         self.io_bus = io_bus(channel) if io_bus else can.Bus(interface='virtual',
                                                              channel=channel)
         self.channel = channel
         self.emulator = SparkMaxEmulator(self.emulator_bus,
-                                         emulated_devices(modules, overrides or {}))
+                                         emulated_devices(modules, overrides or {}),
+                                         unique_id_period=0.05)
         self.emulator.start()
-        self.io = SparkDriveIO(self.io_bus, modules, config, logger=logger)
+        self.io = SparkDriveIO.on_bus(self.io_bus, modules, config, write_rate=WRITE_RATE,
+                                      logger=logger, **io_options)
 
     def close(self):
         self.io.close()
@@ -92,7 +114,7 @@ def make_rig(**kwargs):
 
 
 def test_start_writes_and_verifies_the_configuration(rig):
-    config = SparkDriveConfig()
+    config = TEST_CONFIG
     for module in MODULES:
         for device, writes, statuses in (
                 (module.drive_id, drive_configuration(config), 0b0111),
@@ -107,8 +129,9 @@ def test_start_writes_and_verifies_the_configuration(rig):
             assert state.enabled_statuses == statuses
             assert state.received['PARAMETER_WRITE'] == len(writes)
     assert state.parameters[protocol.Parameter.MOTOR_TYPE] == protocol.MotorType.BRUSHED
-    assert rig.io.firmware()[0] == ('left_drive', rig.io.firmware()[0][1])
-    assert str(rig.io.firmware()[0][1]) == '25.0.3'
+    summary = rig.io.describe()
+    assert 'left_drive 25.0.3' in summary and 'right_steer 25.0.3' in summary
+    assert '% of 1 Mbit/s' in summary
 
 
 def test_setpoints_reach_the_right_devices_in_device_units(rig):
@@ -131,7 +154,7 @@ def test_measurements_follow_the_emulated_motion(rig):
                ModuleTarget(steer_angle=-2.5, drive_velocity=-3.0)]
     start = rig.emulator.state(1).output_angle
     drive_for(rig.io, targets, 1.2)
-    left, right = rig.io.read()
+    left, right = measurements(rig.io)
     assert left.steer_angle == pytest.approx(0.5, abs=0.02)
     assert right.steer_angle == pytest.approx(-2.5, abs=0.02)
     assert left.drive_velocity == pytest.approx(5.0, abs=0.05)
@@ -146,8 +169,8 @@ def test_measurements_follow_the_emulated_motion(rig):
 
 def test_absolute_encoder_offset_makes_forward_zero(rig):
     # At power-on the emulated wheels point forward; the sensors read their offsets.
-    assert wait_until(lambda: all(math.isfinite(m.steer_angle) for m in rig.io.read()))
-    for measurement in rig.io.read():
+    assert wait_until(lambda: all(math.isfinite(m.steer_angle) for m in measurements(rig.io)))
+    for measurement in measurements(rig.io):
         assert measurement.steer_angle == pytest.approx(0.0, abs=0.01)
 
 
@@ -157,24 +180,24 @@ def test_steer_hold_keeps_the_last_angle(rig):
     drive_for(rig.io, [ModuleTarget.stop()] * 2, 0.2)
     assert rig.emulator.state(2).setpoint == held
     assert rig.emulator.state(1).setpoint == 0.0
-    assert rig.io.read()[0].steer_angle == pytest.approx(0.8, abs=0.02)
+    assert measurements(rig.io)[0].steer_angle == pytest.approx(0.8, abs=0.02)
 
 
 def test_a_silent_device_stops_every_drive_and_recovers(rig):
     targets = [ModuleTarget(0.0, 4.0)] * 2
     drive_for(rig.io, targets, 0.3)
-    assert rig.io.healthy()
+    assert ready(rig.io)
     rig.emulator.device(4).silent = True
-    assert wait_until(lambda: not rig.io.healthy(), timeout=1.0)
+    assert wait_until(lambda: not ready(rig.io), timeout=1.0)
     drive_for(rig.io, targets, 0.1)
     assert rig.emulator.state(1).setpoint == 0.0
     assert rig.emulator.state(3).setpoint == 0.0
-    status = {s.name: s for s in rig.io.status()}
+    status = statuses(rig.io)
     assert status['right_steer'].level == ERROR
     assert 'right_steer' in status['right_steer'].message
     assert status['left_drive'].level == OK
     rig.emulator.device(4).silent = False
-    assert wait_until(lambda: rig.io.healthy(), timeout=1.0)
+    assert wait_until(lambda: ready(rig.io), timeout=1.0)
     drive_for(rig.io, targets, 0.1)
     assert rig.emulator.state(1).setpoint == 4.0
 
@@ -182,14 +205,14 @@ def test_a_silent_device_stops_every_drive_and_recovers(rig):
 def test_a_faulted_device_stops_every_drive(rig):
     drive_for(rig.io, [ModuleTarget(0.0, 4.0)] * 2, 0.2)
     rig.emulator.device(1).active_faults = 1 << protocol.FAULT_NAMES.index('gate driver')
-    assert wait_until(lambda: not rig.io.healthy(), timeout=1.0)
+    assert wait_until(lambda: not ready(rig.io), timeout=1.0)
     drive_for(rig.io, [ModuleTarget(0.0, 4.0)] * 2, 0.1)
     assert rig.emulator.state(3).setpoint == 0.0
-    status = {s.name: s for s in rig.io.status()}
+    status = statuses(rig.io)
     assert status['left_drive'].level == ERROR
     assert 'gate driver' in status['left_drive'].message
     rig.emulator.device(1).active_faults = 0
-    assert wait_until(lambda: rig.io.healthy(), timeout=1.0)
+    assert wait_until(lambda: ready(rig.io), timeout=1.0)
 
 
 def test_heartbeat_stops_without_writes_and_on_close(rig):
@@ -249,8 +272,8 @@ def test_malformed_and_unknown_frames_are_counted_and_ignored(rig):
     finally:
         noise.shutdown()
     drive_for(rig.io, [ModuleTarget(0.0, 1.0)] * 2, 0.1)
-    assert rig.io.healthy()
-    assert math.isfinite(rig.io.read()[0].drive_velocity)
+    assert ready(rig.io)
+    assert math.isfinite(measurements(rig.io)[0].drive_velocity)
 
 
 class FlakyBus(VirtualBus):
@@ -278,7 +301,7 @@ def test_send_errors_are_counted_and_never_raise():
         drive_for(rig.io, [ModuleTarget(0.0, 1.0)] * 2, 0.1)
         errors = rig.io.backend.counters().send_errors
         assert errors >= 4
-        assert {s.name: s for s in rig.io.status()}['can_bus'].level != OK
+        assert statuses(rig.io)['can_bus'].level != OK
         rig.io_bus.failing = False
         drive_for(rig.io, [ModuleTarget(0.0, 1.0)] * 2, 0.2)
         assert rig.emulator.state(1).setpoint == 1.0
@@ -288,11 +311,12 @@ def test_send_errors_are_counted_and_never_raise():
 
 
 def test_bus_load_estimate_of_the_defaults_is_under_35_percent():
-    load = estimate_bus_load(SparkDriveConfig(), module_count=4)
+    load = estimate_bus_load(SparkDriveConfig(), module_count=4, write_rate=50.0,
+                             bitrate=1_000_000)
     # sent: heartbeat 50/s + 8 setpoints at 50 Hz; received per device: 50 + 10 + 50 (+ 50
-    # for STATUS_3 on steer) + 1.5 background
+    # for STATUS_3 on steer) + 2 background (legacy status 1/s, unique id 1/s)
     assert load.transmitted_per_second == pytest.approx(50 + 400)
-    assert load.received_per_second == pytest.approx(4 * (111.5 + 161.5))
+    assert load.received_per_second == pytest.approx(4 * (112 + 162))
     assert frame_bits(8) == 160
     assert load.percent < 35.0
     assert '%' in str(load)
@@ -305,14 +329,14 @@ def test_receive_errors_are_counted_and_receiving_resumes():
         drive_for(rig.io, [ModuleTarget(0.0, 1.0)] * 2, 0.1)
         rig.io_bus.down = True
         assert wait_until(lambda: rig.io.backend.counters().receive_errors >= 2)
-        assert wait_until(lambda: not rig.io.healthy(), timeout=1.0)
+        assert wait_until(lambda: not ready(rig.io), timeout=1.0)
         # stale is never passed on as a measurement
         assert wait_until(lambda: all(math.isnan(m.drive_velocity) and math.isnan(m.steer_angle)
-                                      for m in rig.io.read()), timeout=0.5)
+                                      for m in measurements(rig.io)), timeout=0.5)
         rig.io_bus.down = False
-        assert wait_until(rig.io.healthy, timeout=1.0)
+        assert wait_until(lambda: ready(rig.io), timeout=1.0)
         drive_for(rig.io, [ModuleTarget(0.0, 1.0)] * 2, 0.2)
-        assert rig.io.read()[0].drive_velocity == pytest.approx(1.0, abs=0.05)
+        assert measurements(rig.io)[0].drive_velocity == pytest.approx(1.0, abs=0.05)
     finally:
         rig.close()
 
@@ -362,7 +386,7 @@ def driving_until(io, targets, predicate, timeout):
 ])
 def test_a_reset_device_is_reconfigured_and_driving_resumes(
         boot_time, status_timeout, reason):
-    config = SparkDriveConfig(status_timeout=status_timeout)
+    config = SparkDriveConfig(status_timeout=status_timeout, **FAST_UNIQUE_ID)
     log = RecordingLog()
     rig = make_rig(config=config, logger=log)
     try:
@@ -377,20 +401,20 @@ def test_a_reset_device_is_reconfigured_and_driving_resumes(
             seen = rig.io.backend.feedback(3).seen.get('STATUS_1', -math.inf)
             return abs(emulator.state(3).output_velocity) > 1.0 and seen > started + 0.02
         assert driving_until(rig.io, targets, running, 1.0)
-        before = rig.io.read()[1].drive_position
+        before = measurements(rig.io)[1].drive_position
         emulator.reset(3, boot_time=boot_time)
         assert not holds_configuration(emulator, 3, drive_configuration(config))
         # every drive stops while the device is not configured; it stays disabled
-        assert driving_until(rig.io, targets, lambda: not rig.io.healthy(), 1.0)
+        assert driving_until(rig.io, targets, lambda: not ready(rig.io), 1.0)
         assert driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 0.0, 0.5)
         # configured again, verified, status frames on, 'has reset' cleared, healthy
-        assert driving_until(rig.io, targets, rig.io.healthy, 2.0)
+        assert driving_until(rig.io, targets, lambda: ready(rig.io), 2.0)
         assert holds_configuration(emulator, 3, drive_configuration(config))
         state = emulator.state(3)
         assert state.enabled_statuses == 0b0111 and not state.has_reset
         assert log.find('warning', 'right_drive (CAN id 3)', reason), log.lines
         assert log.find('info', 'right_drive (CAN id 3) reconfigured')
-        status = {s.name: dict(s.values) for s in rig.io.status()}
+        status = {s.name: dict(s.values) for s in rig.io.read().devices}
         assert status['right_drive']['reconfigurations'] == '1'
         assert status['right_drive']['configuration'] == 'configured'
         assert status['left_drive']['reconfigurations'] == '0'
@@ -400,13 +424,13 @@ def test_a_reset_device_is_reconfigured_and_driving_resumes(
         assert driving_until(rig.io, targets,
                              lambda: emulator.state(3).output_velocity < -3.5, 1.0)
         # the device's counter restarted at 0, the wheel angle the IO reports did not
-        assert rig.io.read()[1].drive_position >= before - 0.05
+        assert measurements(rig.io)[1].drive_position >= before - 0.05
     finally:
         rig.close()
 
 
 def test_a_reset_device_that_refuses_a_parameter_stays_in_error_and_drives_stay_stopped():
-    config = SparkDriveConfig(reconfigure_retry=0.1)
+    config = SparkDriveConfig(reconfigure_retry=0.1, **FAST_UNIQUE_ID)
     log = RecordingLog()
     rig = make_rig(config=config, logger=log)
     try:
@@ -421,18 +445,18 @@ def test_a_reset_device_that_refuses_a_parameter_stays_in_error_and_drives_stay_
             return len(log.find('error', 'right_steer (CAN id 4)',
                                 'POSITION_PID_WRAP_ENABLE')) >= 2  # and retried
         assert driving_until(rig.io, targets, refused, 2.0)
-        status = {s.name: s for s in rig.io.status()}['right_steer']
+        status = statuses(rig.io)['right_steer']
         assert status.level == ERROR
         assert 'reconfiguring' in status.message
         assert 'POSITION_PID_WRAP_ENABLE' in status.message
         assert dict(status.values)['configuration'] == 'reconfiguring'
-        assert not rig.io.healthy()
+        assert not ready(rig.io)
         assert all(emulator.state(d).setpoint == 0.0 for d in (1, 3))
         assert not emulator.state(4).enabled  # no heartbeat for a device on defaults
         assert emulator.state(2).enabled  # the others keep theirs
         # once the device takes the parameter, the next attempt succeeds
         emulator.device(4).failing_parameter = None
-        assert driving_until(rig.io, targets, rig.io.healthy, 2.0)
+        assert driving_until(rig.io, targets, lambda: ready(rig.io), 2.0)
         assert holds_configuration(emulator, 4, steer_configuration(config))
         assert driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 4.0, 1.0)
     finally:

@@ -39,26 +39,27 @@ def frame_bits(data_bytes: int) -> int:
 
 
 # Broadcasts every SPARK sends whatever we configure: legacy status 0 (1 s) and the
-# unique-id broadcast (2 s, 4 bytes).
-_BACKGROUND = ((1.0, 8), (0.5, 4))
+# unique-id broadcast (4 bytes; a SPARK MAX every 1 s, a Flex every 1 to 2 s).
+BACKGROUND = ((1.0, 8), (1.0, 4))
 
 
-def estimate_bus_load(config, module_count: int) -> BusLoad:
+def estimate_bus_load(config, module_count: int, write_rate: float,
+                      bitrate: float) -> BusLoad:
     """
     Estimate the load of ``module_count`` modules under ``config`` (a SparkDriveConfig).
 
-    Sent: one heartbeat per period and, per write(), a velocity and a position setpoint per
-    module. Received, per device: STATUS_0, 1 and 2, and STATUS_3 on steer devices.
+    Sent: one heartbeat per period and, at ``write_rate`` Hz, a velocity and a position
+    setpoint per module. Received, per device: STATUS_0, 1 and 2, STATUS_3 on steer devices,
+    and the :data:`BACKGROUND` broadcasts.
     """
     periods = config.status_periods
-    sent = [(1.0 / config.heartbeat_period, 8),
-            (2 * module_count * config.write_rate, 8)]
-    per_drive = [(1000.0 / periods.status_0, 8), (1000.0 / periods.status_1, 8),
-                 (1000.0 / periods.status_2, 8), *_BACKGROUND]
-    per_steer = per_drive + [(1000.0 / periods.status_3, 8)]
+    sent = [(1.0 / config.heartbeat_period, 8), (2 * module_count * write_rate, 8)]
+    per_drive = [(1000.0 / periods[0], 8), (1000.0 / periods[1], 8),
+                 (1000.0 / periods[2], 8), *BACKGROUND]
+    per_steer = per_drive + [(1000.0 / periods[3], 8)]
     received = [(rate * module_count, size) for rate, size in per_drive + per_steer]
     tx = sum(rate for rate, _ in sent)
     rx = sum(rate for rate, _ in received)
     bits = sum(rate * frame_bits(size) for rate, size in sent + received)
     return BusLoad(frames_per_second=tx + rx, transmitted_per_second=tx,
-                   received_per_second=rx, bits_per_second=bits, bitrate=config.bitrate)
+                   received_per_second=rx, bits_per_second=bits, bitrate=bitrate)

@@ -1,261 +1,114 @@
 """
-The real drive hardware: one drive and one steer SPARK MAX per module.
+The real drive hardware: one drive and one steer SPARK MAX per module, behind DriveIO.
 
-:class:`SparkDriveIO` is the :class:`~swerve_icr_ros.drive.interface.DriveIO` of the robot. Units:
+:class:`SparkDriveIO` is the :class:`~swerve_icr_ros.drive.interface.DriveIO` of the robot.
+It receives its :class:`~swerve_icr_ros.spark.backend.MotorControllerBackend` (the seam to
+the bus; :meth:`SparkDriveIO.open_bus` builds a SPARK MAX backend on a python-can bus) and does
+the unit conversion, setpoints and feedback here; configuration is in
+:mod:`~swerve_icr_ros.spark.config`, the heartbeat and reset handling in
+:mod:`~swerve_icr_ros.spark.supervision`, health in :mod:`~swerve_icr_ros.spark.health`.
 
-- The SPARKs are configured so that their own units are the module's: the drive encoder
-  reads wheel rad and wheel rad/s (position and velocity conversion factors from the gear
-  ratio), the steer's absolute analog sensor reads steering-axis rad in [0, 2 pi) and its
-  hall encoder steering-axis rad/s. The closed loops on the devices therefore run in SI
-  units and the gains are per rad and per rad/s.
-- What stays in software is the module convention: a per-module sign (``*_inverted``) and
-  the absolute-encoder zero (``steer_offset``): ``angle = sign * (sensor - offset)``.
+Module convention kept in software: a per-module sign (``*_inverted``) and the
+absolute-encoder zero (``steer_offset``): ``angle = sign * (sensor - offset)``.
 
-Safety: the heartbeat that keeps the SPARKs enabled is sent by a thread of its own, but only
-while :meth:`SparkDriveIO.write` keeps being called (``write_timeout``), so a stalled control
-loop disables every SPARK. While any device is silent (``status_timeout``), reports an
-active fault or is not configured, every drive is commanded to zero and every steer holds.
-
-Resets: the configuration lives in the SPARK's RAM (nothing is burnt to flash), so a device
-that browns out or loses power comes back with factory defaults. A supervisor thread treats
-a device as reset, and so unconfigured, when its status frames stop for ``status_timeout``
-(a reset device also never sends STATUS_2/3 again by itself, they are off by default) or
-when its STATUS_1 raises the firmware's 'has reset' warning after having shown it clear. An
-unconfigured device is left out of the heartbeat and gets no setpoints (it stays disabled);
-once it talks again the supervisor re-runs its whole start-up sequence (firmware, verified
-parameter writes, status frames, CLEAR_FAULTS), retrying every ``reconfigure_retry`` seconds,
-and marks it configured. The control loop never waits for it. A drive's encoder counter
-restarts at 0 on a reset; its position is rebased so that the wheel angle stays continuous.
+Safety: while any device is silent, faulted, implausible, reconfiguring or locked, or the
+bus misbehaves, ``read()`` says ``ready`` false and ``write()`` commands every drive to zero
+and holds every steer. A drive setpoint is clamped to the wheel's speed limit before it is
+packed (non-finite: zero); both are counted. ``set_enabled(False)`` and ``close()`` disable
+every SPARK at once with an all-zero heartbeat. ``close()`` from another thread or a signal
+handler during ``start()`` makes ``start()`` raise 'start-up interrupted'.
 """
 
-from dataclasses import dataclass, field
 import logging
 import math
-import threading
 import time
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence
 
 import can
 
 from swerve_icr_ros.core.se2 import wrap_angle
-from swerve_icr_ros.drive.interface import DeviceStatus, DriveIO, ModuleMeasurement, ModuleTarget
-from swerve_icr_ros.spark import protocol
-from swerve_icr_ros.spark.backend import (BusCounters, DeviceFeedback, ParameterWrite,
-                                          SparkError, SparkMaxBackend)
+from swerve_icr_ros.drive.interface import (DriveInputs, DriveIO, ERROR, ModuleMeasurement,
+                                            ModuleTarget)
+from swerve_icr_ros.spark.backend import MotorControllerBackend
 from swerve_icr_ros.spark.bus_load import estimate_bus_load
-from swerve_icr_ros.spark.protocol import IdleMode, MotorType, Parameter, Sensor
+from swerve_icr_ros.spark.config import (CanBusConfig, SparkDriveConfig, SparkModule, TWO_PI)
+from swerve_icr_ros.spark.health import (bus_status, device_problem, device_status,
+                                         PlausibilityCheck)
+from swerve_icr_ros.spark.spark_max import SparkMaxBackend
+from swerve_icr_ros.spark.startup import SparkStartupError, StartupSequence
+from swerve_icr_ros.spark.supervision import Device, Supervisor
 
+__all__ = ['SparkDriveIO', 'SparkStartupError']
 LOG = logging.getLogger(__name__)
-MINIMUM_FIRMWARE = 25
-TWO_PI = 2.0 * math.pi
-OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
-
-
-class SparkStartupError(RuntimeError):
-    """Start-up failed: a device is missing, too old, or refused a parameter."""
-
-
-@dataclass(frozen=True)
-class PidGains:
-    """PID slot 0 of a SPARK, in the device's (converted) units, output in duty cycle."""
-
-    p: float
-    i: float = 0.0
-    d: float = 0.0
-    f: float = 0.0
-    i_zone: float = 0.0
-    output_min: float = -1.0
-    output_max: float = 1.0
-
-
-@dataclass(frozen=True)
-class StatusPeriods:
-    """Status frame periods in ms (STATUS_3 is enabled on steer devices only)."""
-
-    status_0: int = 20
-    status_1: int = 100
-    status_2: int = 20
-    status_3: int = 20
-
-
-@dataclass(frozen=True)
-class SparkModule:
-    """CAN ids and conventions of one module."""
-
-    name: str
-    drive_id: int
-    steer_id: int
-    steer_offset: float = 0.0  # rad, absolute sensor reading when the wheel points forward
-    drive_inverted: bool = False
-    steer_inverted: bool = False
-
-
-@dataclass(frozen=True)
-class SparkDriveConfig:
-    """
-    Hardware constants shared by every module, and the timing of the IO.
-
-    Gear ratios are encoder revolutions per wheel (drive) or steering-axis (steer)
-    revolution; encoder counts are per encoder revolution, every edge of A and B.
-    """
-
-    drive_gear_ratio: float = 8.0
-    steer_gear_ratio: float = 71.0
-    drive_encoder_counts: int = 1440  # 360 CPR quadrature (AndyMark E4T)
-    steer_encoder_counts: int = 28  # PG71 motor hall encoder: 7 pulses per motor rev
-    steer_analog_full_scale: float = 3.3  # V for one turn of the absolute sensor
-    drive_gains: PidGains = PidGains(p=0.01, f=0.015)
-    steer_gains: PidGains = PidGains(p=1.0)
-    status_periods: StatusPeriods = field(default_factory=StatusPeriods)
-    heartbeat_period: float = 0.02  # s; a SPARK disables 0.1 s after the last heartbeat
-    write_timeout: float = 0.1  # s without write() before the heartbeat stops
-    status_timeout: float = 0.2  # s of silence before a device is in error
-    response_timeout: float = 0.1  # s per request attempt
-    reconfigure_retry: float = 1.0  # s between reconfiguration attempts of a reset device
-    write_rate: float = 50.0  # Hz at which write() is called (for the bus-load estimate)
-    bitrate: int = 1_000_000  # bit/s of the bus (for the bus-load estimate)
-
-    def __post_init__(self):
-        """Reject constants that would make the conversions meaningless."""
-        for name in ('drive_gear_ratio', 'steer_gear_ratio', 'steer_analog_full_scale',
-                     'heartbeat_period', 'write_timeout', 'status_timeout',
-                     'reconfigure_retry'):
-            if not getattr(self, name) > 0:
-                raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
-        for name in ('drive_encoder_counts', 'steer_encoder_counts'):
-            if not 1 <= getattr(self, name) <= 0xFFFFFFFF:
-                raise ValueError(f'{name} must be a positive integer')
-        if self.heartbeat_period > 0.05:
-            raise ValueError('heartbeat_period must be <= 0.05 s (SPARK timeout is 0.1 s)')
-
-
-def _pid_writes(gains: PidGains) -> List[ParameterWrite]:
-    return [ParameterWrite(Parameter.P_0, gains.p), ParameterWrite(Parameter.I_0, gains.i),
-            ParameterWrite(Parameter.D_0, gains.d), ParameterWrite(Parameter.F_0, gains.f),
-            ParameterWrite(Parameter.I_ZONE_0, gains.i_zone),
-            ParameterWrite(Parameter.OUTPUT_MIN_0, gains.output_min),
-            ParameterWrite(Parameter.OUTPUT_MAX_0, gains.output_max)]
-
-
-def _period_writes(periods: StatusPeriods) -> List[ParameterWrite]:
-    return [ParameterWrite(Parameter.STATUS_0_PERIOD, periods.status_0),
-            ParameterWrite(Parameter.STATUS_1_PERIOD, periods.status_1),
-            ParameterWrite(Parameter.STATUS_2_PERIOD, periods.status_2),
-            ParameterWrite(Parameter.STATUS_3_PERIOD, periods.status_3)]
-
-
-def drive_configuration(config: SparkDriveConfig) -> List[ParameterWrite]:
-    """Parameters of a drive SPARK: velocity loop on the encoder, in wheel rad and rad/s."""
-    wheel_rad_per_encoder_rev = TWO_PI / config.drive_gear_ratio
-    return [
-        ParameterWrite(Parameter.MOTOR_TYPE, MotorType.BRUSHED),
-        ParameterWrite(Parameter.IDLE_MODE, IdleMode.BRAKE),
-        ParameterWrite(Parameter.ENCODER_COUNTS_PER_REV, config.drive_encoder_counts),
-        ParameterWrite(Parameter.CLOSED_LOOP_SENSOR, Sensor.MAIN_ENCODER),
-        ParameterWrite(Parameter.POSITION_CONVERSION, wheel_rad_per_encoder_rev),
-        # native velocity is encoder rpm
-        ParameterWrite(Parameter.VELOCITY_CONVERSION, wheel_rad_per_encoder_rev / 60.0),
-        *_pid_writes(config.drive_gains),
-        *_period_writes(config.status_periods),
-    ]
-
-
-def steer_configuration(config: SparkDriveConfig) -> List[ParameterWrite]:
-    """Parameters of a steer SPARK: wrapped position loop on the absolute analog sensor."""
-    axis_rad_per_encoder_rev = TWO_PI / config.steer_gear_ratio
-    axis_rad_per_volt = TWO_PI / config.steer_analog_full_scale
-    return [
-        ParameterWrite(Parameter.MOTOR_TYPE, MotorType.BRUSHED),
-        ParameterWrite(Parameter.IDLE_MODE, IdleMode.BRAKE),
-        ParameterWrite(Parameter.ENCODER_COUNTS_PER_REV, config.steer_encoder_counts),
-        ParameterWrite(Parameter.POSITION_CONVERSION, axis_rad_per_encoder_rev),
-        ParameterWrite(Parameter.VELOCITY_CONVERSION, axis_rad_per_encoder_rev / 60.0),
-        ParameterWrite(Parameter.ANALOG_SENSOR_MODE, 0),  # absolute
-        ParameterWrite(Parameter.ANALOG_POSITION_CONVERSION, axis_rad_per_volt),
-        ParameterWrite(Parameter.ANALOG_VELOCITY_CONVERSION, axis_rad_per_volt),
-        ParameterWrite(Parameter.CLOSED_LOOP_SENSOR, Sensor.ANALOG),
-        # the loop takes the short way round the circle
-        ParameterWrite(Parameter.POSITION_PID_WRAP_ENABLE, True),
-        ParameterWrite(Parameter.POSITION_PID_MIN_INPUT, 0.0),
-        ParameterWrite(Parameter.POSITION_PID_MAX_INPUT, TWO_PI),
-        *_pid_writes(config.steer_gains),
-        *_period_writes(config.status_periods),
-    ]
-
-
-DRIVE_STATUSES = (0, 1, 2)  # output/current, faults, encoder
-STEER_STATUSES = (0, 1, 2, 3)  # ... and the absolute analog sensor
-_REQUIRED_FRAMES = {'drive': ('STATUS_0', 'STATUS_2'),
-                    'steer': ('STATUS_0', 'STATUS_2', 'STATUS_3')}
-
-
-@dataclass(frozen=True)
-class _Device:
-    name: str
-    can_id: int
-    role: str  # 'drive' or 'steer'
-
-    @property
-    def label(self) -> str:
-        return f'{self.name} (CAN id {self.can_id})'
-
-
-@dataclass
-class _Configuration:
-    """Whether a device holds our configuration, and the reconfigurations it went through."""
-
-    configured: bool = False
-    configured_at: float = -math.inf  # time.monotonic() the configuration was finished
-    reason: str = ''  # why the device is being reconfigured
-    error: Optional[str] = None  # the last failed attempt's reason
-    attempts: int = 0  # of the current reconfiguration
-    next_attempt: float = -math.inf
-    reconfigurations: int = 0  # successful, since start
-    reset_clear_seen: bool = False  # a STATUS_1 without 'has reset' came after configuring
-    last_status_1: float = -math.inf  # arrival time of the latest STATUS_1 looked at
-    position_offset: float = 0.0  # added to the drive encoder (rebased after a reset)
-    last_position: float = math.nan  # drive encoder position + offset when it went
-    rebase: bool = False  # rebase position_offset on the first STATUS_2 after configuring
+TROUBLE_MEMORY = 1.0  # s a bus error keeps the bus status at WARN
 
 
 class SparkDriveIO(DriveIO):
     """
-    Eight SPARK MAX (four modules) on a python-can bus, behind :class:`DriveIO`.
+    The SPARK MAX of every module behind :class:`DriveIO`.
 
     Call :meth:`start` once (it raises :class:`SparkStartupError`), then :meth:`write` and
-    :meth:`read` every control cycle, and :meth:`close` at the end. The bus belongs to the
-    caller, who shuts it down after :meth:`close`.
+    :meth:`read` every control cycle, and :meth:`close` at the end.
     """
 
-    def __init__(self, bus: can.BusABC, modules: Sequence[SparkModule],
-                 config: SparkDriveConfig = SparkDriveConfig(), logger=None):
+    def __init__(self, backend: MotorControllerBackend, modules: Sequence[SparkModule],
+                 config: SparkDriveConfig = SparkDriveConfig(), *, write_rate: float,
+                 bus: CanBusConfig = CanBusConfig(), max_wheel_speed: Optional[float] = None,
+                 logger=None, owned_bus: Optional[can.BusABC] = None):
         """
-        Prepare the IO for ``modules`` on ``bus``; nothing is sent before start().
+        Prepare the IO for ``modules`` on ``backend``; nothing is sent before start().
 
-        ``logger`` (anything with ``info``, ``warning`` and ``error`` taking one string, such
-        as a ROS node's logger) gets the reconfiguration events; a :mod:`logging` logger by
-        default.
+        ``write_rate`` (Hz of write()) and ``bus`` feed the bus-load estimate and the
+        hardware ids; drive setpoints are clamped to ``max_wheel_speed`` (rad/s; default
+        and upper bound: the wheel's free speed). ``logger`` (anything with ``info``,
+        ``warning`` and ``error`` taking one string, such as a ROS node's logger) gets the
+        events. ``owned_bus`` is shut down by :meth:`close`.
         """
         self._modules = tuple(modules)
         self._config = config
-        self._devices = tuple(
-            device for m in self._modules for device in (
-                _Device(f'{m.name}_drive', m.drive_id, 'drive'),
-                _Device(f'{m.name}_steer', m.steer_id, 'steer')))
+        self._bus = bus
+        self._write_rate = write_rate
+        self._owned_bus = owned_bus
+        self._log = logger if logger is not None else LOG
+        self._devices = tuple(device for m in self._modules for device in (
+            Device(f'{m.name}_drive', m.drive_id, 'drive'),
+            Device(f'{m.name}_steer', m.steer_id, 'steer')))
         ids = [d.can_id for d in self._devices]
         if len(set(ids)) != len(ids):
             raise ValueError(f'CAN ids must be distinct, got {ids}')
-        self._backend = SparkMaxBackend(bus, ids, response_timeout=config.response_timeout)
-        self._firmware = {}
-        self._log = logger if logger is not None else LOG
-        self._configuration = {d.can_id: _Configuration() for d in self._devices}
+        limit = config.drive_free_speed
+        self._speed_limit = limit if max_wheel_speed is None else min(max_wheel_speed, limit)
+        self._backend = backend
+        self._startup = StartupSequence(backend, config, self._devices, self._log)
+        self._supervisor = Supervisor(backend, config, self._devices, self._configure_again,
+                                      self._log)
+        self._states = self._supervisor.states
+        backend.set_status_check(PlausibilityCheck(config, self._devices, self._since))
         self._steer_setpoints: List[Optional[float]] = [None] * len(self._modules)
-        self._lock = threading.Lock()
-        self._last_write = -math.inf
-        self._troubles_reported = 0
-        self._heartbeat_stop = threading.Event()
-        self._heartbeat_thread: Optional[threading.Thread] = None
-        self._supervisor_thread: Optional[threading.Thread] = None
+        self._clamped = self._non_finite = 0
+        self._write_error: Optional[str] = None
+        self._troubles = (0, -math.inf)  # (error count, time it last grew)
+        self._closed = False
+
+    @classmethod
+    def open_bus(cls, bus: CanBusConfig, modules: Sequence[SparkModule],
+                 config: SparkDriveConfig = SparkDriveConfig(), **kwargs) -> 'SparkDriveIO':
+        """Open ``bus`` with python-can and return an IO that owns it (closed by close())."""
+        try:
+            can_bus = can.Bus(interface=bus.can_interface, channel=bus.can_channel,
+                              bitrate=bus.can_bitrate)
+        except (can.CanError, OSError, ValueError, ImportError) as error:
+            raise RuntimeError(f'cannot open CAN bus {bus.name}: {error} (is the interface '
+                               'up? see the README, "Real set-up")') from error
+        return cls.on_bus(can_bus, modules, config, bus=bus, owned_bus=can_bus, **kwargs)
+
+    @classmethod
+    def on_bus(cls, can_bus: can.BusABC, modules: Sequence[SparkModule],
+               config: SparkDriveConfig = SparkDriveConfig(), **kwargs) -> 'SparkDriveIO':
+        """Return an IO with a SPARK MAX backend on the python-can bus ``can_bus``."""
+        ids = [i for m in modules for i in (m.drive_id, m.steer_id)]
+        backend = SparkMaxBackend(can_bus, ids, response_timeout=config.response_timeout)
+        return cls(backend, modules, config, **kwargs)
 
     @property
     def module_count(self) -> int:
@@ -263,204 +116,114 @@ class SparkDriveIO(DriveIO):
         return len(self._modules)
 
     @property
-    def backend(self) -> SparkMaxBackend:
-        """Return the SPARK protocol layer, for its counters and for tests."""
+    def backend(self) -> MotorControllerBackend:
+        """Return the backend, for its counters and for tests."""
         return self._backend
 
-    # -- start-up ------------------------------------------------------------------------
+    def _since(self, can_id: int) -> Optional[float]:
+        state = self._states[can_id]
+        return state.configured_at if state.configured else None
+
+    def _configure_again(self, device: Device) -> None:
+        self._startup.bring_up(device, self._supervisor.lock, self._states[device.can_id],
+                               lambda: self._supervisor.stopping)
+
+    # -- start and stop ------------------------------------------------------------------
 
     def start(self) -> None:
         """
         Check firmware, write and verify the configuration, enable statuses, heartbeat.
 
-        Raise :class:`SparkStartupError` naming the device (and the parameter) that failed.
+        Raise :class:`SparkStartupError` naming the device (and the parameter) that failed,
+        or saying 'start-up interrupted' when close() came first.
         """
-        for device in self._devices:
-            try:
-                self._check_firmware(device)
-            except SparkError as error:
-                raise SparkStartupError(f'{device.label} {error}') from error
-        for device in self._devices:
-            try:
-                self._configure(device)
-            except SparkError as error:
-                raise SparkStartupError(f'{device.label}: {error}') from error
-        self._wait_for_feedback()
-        self._last_write = time.monotonic()
-        self._heartbeat_stop.clear()
-        self._heartbeat_thread = threading.Thread(
-            target=self._heartbeat_loop, name='spark-heartbeat', daemon=True)
-        self._heartbeat_thread.start()
-        self._supervisor_thread = threading.Thread(
-            target=self._supervisor_loop, name='spark-supervisor', daemon=True)
-        self._supervisor_thread.start()
+        self._startup.run(self._supervisor.lock, self._states)
+        self._supervisor.start()
 
-    def _check_firmware(self, device: _Device) -> None:
-        """Ask ``device`` for its firmware; raise :class:`SparkError` if absent or too old."""
-        version = self._backend.firmware_version(device.can_id)
-        if version is None:
-            raise SparkError('does not answer GET_FIRMWARE_VERSION')
-        if version.major < MINIMUM_FIRMWARE:
-            raise SparkError(
-                f'runs firmware {version}; {MINIMUM_FIRMWARE}.0.0 or later is required '
-                '(update it with the REV Hardware Client)')
-        self._firmware[device.can_id] = version
-
-    def _configure(self, device: _Device) -> None:
-        """Write and verify the parameters, enable the statuses, clear the sticky flags."""
-        if device.role == 'drive':
-            writes, statuses = drive_configuration(self._config), DRIVE_STATUSES
-        else:
-            writes, statuses = steer_configuration(self._config), STEER_STATUSES
-        for write in writes:
-            if self._heartbeat_stop.is_set() and self._supervisor_thread is not None:
-                raise SparkError('closing: configuration abandoned')
-            self._backend.configure(device.can_id, [write])
-        self._backend.enable_status_frames(device.can_id, statuses)
-        # 'has reset' was raised at power-on; clearing it lets the next reset show.
-        self._backend.clear_faults(device.can_id)
-        with self._lock:
-            state = self._configuration[device.can_id]
-            state.configured = True
-            state.configured_at = time.monotonic()
-            state.reset_clear_seen = False
-            state.error = None
-
-    def _wait_for_feedback(self) -> None:
-        """Return once every device sends the status frames it was asked for."""
-        deadline = time.monotonic() + max(1.0, 5 * self._config.status_timeout)
-        while True:
-            now = time.monotonic()
-            problems = [(d, self._problem(d, self._backend.feedback(d.can_id), now))
-                        for d in self._devices]
-            problems = [(d, p) for d, p in problems if p is not None]
-            if not problems:
-                return
-            if now > deadline:
-                device, problem = problems[0]
-                raise SparkStartupError(f'{device.name} (CAN id {device.can_id}): {problem}')
-            time.sleep(0.01)
-
-    def _heartbeat_loop(self) -> None:
-        period = self._config.heartbeat_period
-        next_beat = time.monotonic()
-        while not self._heartbeat_stop.wait(max(0.0, next_beat - time.monotonic())):
-            next_beat += period
-            now = time.monotonic()
-            next_beat = max(next_beat, now)
-            with self._lock:
-                alive = now - self._last_write <= self._config.write_timeout
-                # An unconfigured device stays disabled: it runs on factory defaults.
-                ids = [d.can_id for d in self._devices
-                       if self._configuration[d.can_id].configured]
-            if alive:
-                self._backend.send_heartbeat(ids)
-
-    # -- reset detection and reconfiguration ---------------------------------------------
-
-    def _supervisor_loop(self) -> None:
-        period = min(0.02, self._config.status_timeout / 4)
-        while not self._heartbeat_stop.wait(period):
-            for device in self._devices:
-                if self._heartbeat_stop.is_set():
-                    return
-                self._supervise(device)
-
-    def _supervise(self, device: _Device) -> None:
-        """Notice a reset of ``device``, or reconfigure it once it talks again."""
-        now = time.monotonic()
-        feedback = self._backend.feedback(device.can_id)
-        with self._lock:
-            state = self._configuration[device.can_id]
-            if state.configured:
-                reason = self._reset_evidence(device, state, feedback, now)
-                if reason is None:
-                    return
-                state.configured = False
-                state.reason, state.error, state.attempts = reason, None, 0
-                state.next_attempt = now
-                if device.role == 'drive' and not state.rebase:
-                    state.last_position = feedback.primary_position + state.position_offset
-                    state.rebase = True
-            elif now < state.next_attempt or not self._talking(feedback, now):
-                return
-            else:
-                reason = None
-                state.attempts += 1
-                attempt = state.attempts
-        if reason is not None:
-            self._log.warning(f'{device.label}: {reason}; reconfiguring it, every drive '
-                              'stopped meanwhile')
-            return
+    def set_enabled(self, enabled: bool) -> None:
+        """Enable the SPARKs, or disable every one at once (all-zero heartbeat, then none)."""
+        if not enabled:
+            self._send_zero_drives()
         try:
-            self._check_firmware(device)
-            self._configure(device)
-        except SparkError as error:
-            with self._lock:
-                state.error = f'attempt {attempt} failed: {error}'
-                state.next_attempt = time.monotonic() + self._config.reconfigure_retry
-            self._log.error(f'{device.label}: reconfiguration attempt {attempt} failed: '
-                            f'{error}; every drive stays stopped, next attempt in '
-                            f'{self._config.reconfigure_retry:g} s')
+            self._supervisor.set_enabled(enabled)
+        except Exception as error:
+            self._write_error = f'heartbeat failed: {type(error).__name__}: {error}'
+            self._log.error(f'set_enabled({enabled}): {self._write_error}')
+
+    def close(self) -> None:
+        """Zero every drive, disable every SPARK, stop the threads, release the bus."""
+        if self._closed:
             return
-        with self._lock:
-            state.reconfigurations += 1
-            count = state.reconfigurations
-        self._log.info(f'{device.label} reconfigured after {state.reason} (attempt {attempt}, '
-                       f'reconfiguration {count} since start)')
+        self._closed = True
+        self._startup.abort()
+        self._send_zero_drives()
+        self._supervisor.stop()
+        self._backend.close()
+        if self._owned_bus is not None:
+            self._owned_bus.shutdown()
 
-    def _reset_evidence(self, device: _Device, state: _Configuration,
-                        feedback: DeviceFeedback, now: float) -> Optional[str]:
-        """Why a configured ``device`` must be taken as reset, or None (lock held)."""
-        for frame in _REQUIRED_FRAMES[device.role]:
-            # Frames get status_timeout after configuring to start.
-            last = max(feedback.seen.get(frame, -math.inf), state.configured_at)
-            if now - last > self._config.status_timeout:
-                return f'status frames stopped (no {frame} for {now - last:.2f} s)'
-        arrived = feedback.seen.get('STATUS_1', -math.inf)
-        if arrived > state.last_status_1 and arrived > state.configured_at:
-            state.last_status_1 = arrived
-            has_reset = ((feedback.active_warnings | feedback.sticky_warnings)
-                         & protocol.HAS_RESET_WARNING)
-            # Only a flag that rises counts: a STATUS_1 sent before our CLEAR_FAULTS may
-            # still carry the power-on one, and a firmware that keeps it set is not reset.
-            if has_reset and state.reset_clear_seen:
-                return "'has reset' warning"
-            if not has_reset:
-                state.reset_clear_seen = True
-        return None
+    def _send_zero_drives(self) -> None:
+        for module in self._modules:
+            try:
+                self._backend.send_velocity(module.drive_id, 0.0)
+            except Exception:
+                pass  # the all-zero heartbeat that follows disables them anyway
 
-    def _talking(self, feedback: DeviceFeedback, now: float) -> bool:
-        """Return True if ``device`` sends the statuses that are on from power-on."""
-        return any(feedback.age(frame, now) <= self._config.status_timeout
-                   for frame in ('STATUS_0', 'STATUS_1'))
+    def describe(self) -> str:
+        """Return the start-up summary: devices, firmware, bus, load estimate."""
+        firmware = ', '.join(f'{d.name} {self._startup.firmware.get(d.can_id, "unknown")}'
+                             for d in self._devices)
+        return (f'{len(self._devices)} SPARK MAX on {self._bus.name} ({firmware}); '
+                f'bus load estimate: {self.bus_load()}')
 
-    # -- the DriveIO interface ---------------------------------------------------------------
+    def bus_load(self):
+        """Return the :class:`~swerve_icr_ros.spark.bus_load.BusLoad` of this set-up."""
+        return estimate_bus_load(self._config, self.module_count, self._write_rate,
+                                 self._bus.can_bitrate)
+
+    # -- write ---------------------------------------------------------------------------
 
     def write(self, targets: Sequence[ModuleTarget]) -> None:
-        """Send drive velocity and steer position setpoints (drives zero while unhealthy)."""
+        """Send drive velocity and steer position setpoints (drives zero unless ready)."""
         if len(targets) != len(self._modules):
             raise ValueError(f'expected {len(self._modules)} targets, got {len(targets)}')
-        with self._lock:
-            self._last_write = time.monotonic()
-        healthy = self.healthy()
-        with self._lock:
-            configured = {i for i, c in self._configuration.items() if c.configured}
-        for index, (module, target) in enumerate(zip(self._modules, targets)):
-            sign = -1.0 if module.drive_inverted else 1.0
-            velocity = target.drive_velocity
-            if not healthy or not math.isfinite(velocity):
-                velocity = 0.0
-            if module.drive_id in configured:
-                self._backend.send_velocity(module.drive_id, sign * velocity)
-            setpoint = self._steer_setpoint(index, module, target.steer_angle, healthy)
-            if setpoint is not None and module.steer_id in configured:
-                self._backend.send_position(module.steer_id, setpoint)
+        self._supervisor.note_write()
+        now = time.monotonic()
+        ready = self._write_error is None and all(
+            p is None for _, p in self._problems(now))
+        with self._supervisor.lock:
+            configured = {i for i, s in self._states.items() if s.configured}
+        try:
+            for index, (module, target) in enumerate(zip(self._modules, targets)):
+                sign = -1.0 if module.drive_inverted else 1.0
+                velocity = self._drive_setpoint(target.drive_velocity) if ready else 0.0
+                if module.drive_id in configured:
+                    self._backend.send_velocity(module.drive_id, sign * velocity)
+                setpoint = self._steer_setpoint(index, module, target.steer_angle, ready)
+                if setpoint is not None and module.steer_id in configured:
+                    self._backend.send_position(module.steer_id, setpoint)
+        except Exception as error:  # a bus that raises what no bus should
+            if self._write_error is None:
+                self._log.error(f'CAN send raised {type(error).__name__}: {error}; every '
+                                'drive stopped')
+            self._write_error = f'sending setpoints raised {type(error).__name__}: {error}'
+            return
+        self._write_error = None
+
+    def _drive_setpoint(self, velocity: float) -> float:
+        """Clamp to +-the speed limit; non-finite -> 0. Counts both."""
+        if not math.isfinite(velocity):
+            self._non_finite += 1
+            return 0.0
+        if abs(velocity) > self._speed_limit:
+            self._clamped += 1
+            return math.copysign(self._speed_limit, velocity)
+        return velocity
 
     def _steer_setpoint(self, index: int, module: SparkModule, angle: float,
-                        healthy: bool) -> Optional[float]:
+                        ready: bool) -> Optional[float]:
         """Sensor-frame setpoint in [0, 2 pi): the new angle, or the held one."""
-        if healthy and math.isfinite(angle):
+        if ready and math.isfinite(angle):
             sign = -1.0 if module.steer_inverted else 1.0
             self._steer_setpoints[index] = (sign * angle + module.steer_offset) % TWO_PI
         elif self._steer_setpoints[index] is None:
@@ -470,40 +233,58 @@ class SparkDriveIO(DriveIO):
                 self._steer_setpoints[index] = measured % TWO_PI
         return self._steer_setpoints[index]
 
-    def read(self) -> list:
-        """
-        Return a :class:`ModuleMeasurement` per module.
+    # -- read ----------------------------------------------------------------------------
 
-        A value whose frame has not arrived for ``status_timeout`` is NaN: stale data is
-        never passed on as a measurement.
+    def _problems(self, now: float):
+        with self._supervisor.lock:
+            return [(d, device_problem(d, self._backend.feedback(d.can_id),
+                                       self._states[d.can_id], self._config, now))
+                    for d in self._devices]
+
+    def read(self) -> DriveInputs:
+        """
+        Return a measurement per module and a status per SPARK and for the bus.
+
+        A module whose devices are not both usable is not connected and reads NaN; a value
+        whose frame has not arrived for ``status_timeout`` is NaN: stale or implausible
+        data is never passed on as a measurement.
         """
         now = time.monotonic()
-        limit = self._config.status_timeout
+        problems = {d.can_id: p for d, p in self._problems(now)}
+        measurements = tuple(self._measure(m, problems, now) for m in self._modules)
+        statuses = [self._device_status(d, problems[d.can_id], now) for d in self._devices]
+        bus = self._bus_status(now)
+        statuses.append(bus)
+        ready = all(p is None for p in problems.values()) and bus.level < ERROR
+        return DriveInputs(modules=measurements, devices=tuple(statuses), ready=ready)
 
-        def fresh(feedback: DeviceFeedback, frame: str, value: float) -> float:
+    def _measure(self, module: SparkModule, problems: dict, now: float) -> ModuleMeasurement:
+        if problems[module.drive_id] is not None or problems[module.steer_id] is not None:
+            nan = math.nan
+            return ModuleMeasurement(nan, nan, nan, nan, nan, nan, connected=False)
+        limit = self._config.status_timeout
+        drive = self._backend.feedback(module.drive_id)
+        steer = self._backend.feedback(module.steer_id)
+
+        def fresh(feedback, frame: str, value: float) -> float:
             return value if feedback.age(frame, now) <= limit else math.nan
 
-        measurements = []
-        for module in self._modules:
-            drive = self._backend.feedback(module.drive_id)
-            steer = self._backend.feedback(module.steer_id)
-            drive_sign = -1.0 if module.drive_inverted else 1.0
-            steer_sign = -1.0 if module.steer_inverted else 1.0
-            angle = steer_sign * (steer.analog_position - module.steer_offset)
-            measurements.append(ModuleMeasurement(
-                steer_angle=fresh(steer, 'STATUS_3', wrap_angle(angle)),
-                steer_velocity=fresh(steer, 'STATUS_2', steer_sign * steer.primary_velocity),
-                drive_position=fresh(drive, 'STATUS_2',
-                                     drive_sign * self._drive_position(module, drive)),
-                drive_velocity=fresh(drive, 'STATUS_2', drive_sign * drive.primary_velocity),
-                drive_current=fresh(drive, 'STATUS_0', drive.current),
-                steer_current=fresh(steer, 'STATUS_0', steer.current)))
-        return measurements
+        drive_sign = -1.0 if module.drive_inverted else 1.0
+        steer_sign = -1.0 if module.steer_inverted else 1.0
+        angle = steer_sign * (steer.analog_position - module.steer_offset)
+        return ModuleMeasurement(
+            steer_angle=fresh(steer, 'STATUS_3', wrap_angle(angle)),
+            steer_velocity=fresh(steer, 'STATUS_2', steer_sign * steer.primary_velocity),
+            drive_position=fresh(drive, 'STATUS_2',
+                                 drive_sign * self._drive_position(module, drive)),
+            drive_velocity=fresh(drive, 'STATUS_2', drive_sign * drive.primary_velocity),
+            drive_current=fresh(drive, 'STATUS_0', drive.current),
+            steer_current=fresh(steer, 'STATUS_0', steer.current))
 
-    def _drive_position(self, module: SparkModule, feedback: DeviceFeedback) -> float:
+    def _drive_position(self, module: SparkModule, feedback) -> float:
         """Drive encoder position, continuous across resets of the device (NaN meanwhile)."""
-        with self._lock:
-            state = self._configuration[module.drive_id]
+        with self._supervisor.lock:
+            state = self._states[module.drive_id]
             if state.rebase:
                 if not state.configured or (feedback.seen.get('STATUS_2', -math.inf)
                                             <= state.configured_at):
@@ -513,116 +294,21 @@ class SparkDriveIO(DriveIO):
                 state.rebase = False
             return feedback.primary_position + state.position_offset
 
-    def healthy(self) -> bool:
-        """Return True if every device is fresh and free of active faults."""
-        now = time.monotonic()
-        return all(self._problem(d, self._backend.feedback(d.can_id), now) is None
-                   for d in self._devices)
+    def _device_status(self, device: Device, problem: Optional[str], now: float):
+        with self._supervisor.lock:
+            state = self._states[device.can_id]
+            return device_status(device, self._backend.feedback(device.can_id), state,
+                                 problem, self._startup.firmware.get(device.can_id),
+                                 f'{self._bus.name} SPARK MAX {device.can_id}', now)
 
-    def _problem(self, device: _Device, feedback: DeviceFeedback,
-                 now: float) -> Optional[str]:
-        """Why ``device`` is unusable, or None."""
-        problems = []
-        for frame in _REQUIRED_FRAMES[device.role]:
-            age = feedback.age(frame, now)
-            if age > self._config.status_timeout:
-                problems.append(f'no {frame} for {age:.2f} s' if math.isfinite(age)
-                                else f'no {frame} received')
-                break
-        if feedback.active_faults:
-            problems.append('fault: '
-                            + ', '.join(protocol.fault_names(feedback.active_faults)))
-        with self._lock:
-            state = self._configuration[device.can_id]
-            if not state.configured:
-                problems.append((f'reconfiguring after {state.reason}' if state.reason
-                                 else 'not configured')
-                                + (f', {state.error}' if state.error else ''))
-        return '; '.join(problems) if problems else None
-
-    def status(self) -> list:
-        """Return a :class:`DeviceStatus` per SPARK, then one for the bus."""
-        now = time.monotonic()
-        statuses = []
-        for device in self._devices:
-            feedback = self._backend.feedback(device.can_id)
-            problem = self._problem(device, feedback, now)
-            warnings = protocol.fault_names(feedback.active_warnings, protocol.WARNING_NAMES)
-            # 'has reset' of a configured device is handled: that reset is behind us.
-            worrying = [w for w in warnings if w != 'has reset']
-            if problem is not None:
-                level, message = ERROR, f'{device.name}: {problem}'
-            elif worrying:
-                level, message = WARN, 'warning: ' + ', '.join(worrying)
-            else:
-                level, message = OK, 'OK'
-            with self._lock:
-                state = self._configuration[device.can_id]
-                configuration = ('configured' if state.configured else 'reconfiguring')
-                reconfigurations = state.reconfigurations
-            version = self._firmware.get(device.can_id)
-            age = min((feedback.age(f, now) for f in feedback.seen), default=math.inf)
-            statuses.append(DeviceStatus(name=device.name, level=level, message=message, values=(
-                ('can_id', str(device.can_id)),
-                ('firmware', str(version) if version else 'unknown'),
-                ('bus_voltage', f'{feedback.bus_voltage:.2f} V'),
-                ('current', f'{feedback.current:.2f} A'),
-                ('temperature', f'{feedback.temperature:.0f} degC'),
-                ('applied_output', f'{feedback.applied_output:.3f}'),
-                ('faults', ', '.join(protocol.fault_names(feedback.active_faults)) or 'none'),
-                ('sticky_faults',
-                 ', '.join(protocol.fault_names(feedback.sticky_faults)) or 'none'),
-                ('warnings', ', '.join(warnings) or 'none'),
-                ('last_frame_age', f'{age:.3f} s'),
-                ('configuration', configuration),
-                ('reconfigurations', str(reconfigurations)))))
-        statuses.append(self._bus_status())
-        return statuses
-
-    def _bus_status(self) -> DeviceStatus:
-        counters: BusCounters = self._backend.counters()
-        load = self.bus_load()
-        # WARN while errors keep coming (since the previous status), not forever after one.
-        troubles = (counters.send_errors + counters.receive_errors + counters.malformed
-                    - self._troubles_reported)
-        self._troubles_reported += troubles
-        level = WARN if troubles else OK
-        message = (f'{counters.send_errors} send errors, {counters.receive_errors} receive '
-                   f'errors, {counters.malformed} malformed frames since start'
-                   if troubles else 'OK')
-        return DeviceStatus(name='can_bus', level=level, message=message, values=(
-            ('frames_sent', str(counters.sent)),
-            ('frames_received', str(counters.received)),
-            ('send_errors', str(counters.send_errors)),
-            ('receive_errors', str(counters.receive_errors)),
-            ('malformed_frames', str(counters.malformed)),
-            ('unknown_frames', str(counters.unknown)),
-            ('estimated_load', f'{load.frames_per_second:.0f} frames/s, '
-                               f'{load.percent:.1f} % of {load.bitrate / 1e6:g} Mbit/s')))
-
-    def bus_load(self):
-        """Return the :class:`~swerve_icr_ros.spark.bus_load.BusLoad` this set-up causes."""
-        return estimate_bus_load(self._config, self.module_count)
-
-    def firmware(self) -> Tuple:
-        """Return ``(device name, FirmwareVersion)`` pairs found at start."""
-        return tuple((d.name, self._firmware.get(d.can_id)) for d in self._devices)
-
-    def disable(self) -> None:
-        """Zero every setpoint, then stop the heartbeat so that every SPARK disables."""
-        if self._heartbeat_thread is None:
-            return
-        for module in self._modules:
-            self._backend.send_velocity(module.drive_id, 0.0)
-        self._heartbeat_stop.set()
-        self._heartbeat_thread.join(timeout=1.0)
-        self._heartbeat_thread = None
-        if self._supervisor_thread is not None:
-            # A reconfiguration in progress ends within its current request.
-            self._supervisor_thread.join(timeout=2.0)
-            self._supervisor_thread = None
-
-    def close(self) -> None:
-        """Disable every SPARK and stop receiving."""
-        self.disable()
-        self._backend.close()
+    def _bus_status(self, now: float):
+        counters = self._backend.counters()
+        errors = counters.send_errors + counters.receive_errors + counters.malformed
+        if errors != self._troubles[0]:
+            self._troubles = (errors, now)
+        faults = [f for f in (self._supervisor.heartbeat_error, self._write_error) if f]
+        return bus_status(self._bus.name, counters, now - self._troubles[1] <= TROUBLE_MEMORY,
+                          faults, self.bus_load(), extra=(
+                              ('enabled', str(self._supervisor.enabled).lower()),
+                              ('drive_setpoints_clamped', str(self._clamped)),
+                              ('drive_setpoints_non_finite', str(self._non_finite))))

@@ -10,14 +10,18 @@ Conventions of the spec, kept here: bit 0 is the least significant bit of byte 0
 are little-endian unless marked big-endian (only the firmware build number), a ``float`` is
 an IEEE-754 single, and a scaled integer decodes as ``raw * scale``.
 
-This module is plain Python (no python-can), so that anything can reuse it.
+This module is plain Python (no python-can), so that anything can reuse it. The parameter
+table lives in :mod:`~swerve_icr_ros.spark.parameter_table` and is re-exported here.
 """
 
 from dataclasses import dataclass
-import enum
 import math
 import struct
 from typing import Dict, Tuple
+
+from swerve_icr_ros.spark.parameter_table import (  # noqa: F401 (the protocol's names)
+    IdleMode, MotorType, Parameter, parameter_from_bits, parameter_to_bits, ParameterInfo,
+    ParameterResult, PARAMETERS, ParameterType, Sensor)
 
 DEVICE_TYPE_MOTOR_CONTROLLER = 2
 MANUFACTURER_REV = 5
@@ -176,8 +180,8 @@ FAULT_NAMES = ('other', 'motor type', 'sensor', 'CAN', 'temperature', 'gate driv
 WARNING_NAMES = ('brownout', 'overcurrent', 'ESC EEPROM', 'external EEPROM', 'sensor',
                  'stall', 'has reset', 'other')
 # The firmware sets 'has reset' (STATUS_1 bit 22, sticky copy bit 46) when it powers up, with
-# its parameters back at their defaults; CLEAR_FAULTS (REVLib's clearFaults) clears the
-# sticky faults and warnings.
+# its parameters reloaded from its flash (what was last burnt there, not what was written
+# over CAN since); CLEAR_FAULTS (REVLib's clearFaults) clears the sticky faults and warnings.
 HAS_RESET_WARNING = 1 << WARNING_NAMES.index('has reset')
 
 FRAMES: Dict[str, Frame] = {frame.name: frame for frame in (
@@ -231,12 +235,15 @@ FRAMES: Dict[str, Frame] = {frame.name: frame for frame in (
         Signal('ANALOG_VOLTAGE', 0, 10, 'uint', 0.0048973607038123),  # V
         Signal('ANALOG_VELOCITY', 10, 22, 'int', 0.007812026887906498),
         Signal('ANALOG_POSITION', 32, 32, 'float'))),
+    # Sent by every SPARK every 1 s (MAX) or 1..2 s (Flex): two devices on one CAN id show
+    # up as two unique ids under that id.
+    Frame('UNIQUE_ID_BROADCAST', 47, 0, 4, (Signal('UNIQUE_ID', 0, 32),)),
 )}
 
 # REV frames that every SPARK broadcasts and we deliberately ignore (so that they do not
-# count as unknown): legacy status 0 for pre-25 software, the unique-id broadcast, and the
-# status frames we never enable (4: alternate encoder, 5..7: absolute encoders, I accum.).
-IGNORED_API = frozenset({(6, 0), (47, 0), (46, 4), (46, 5), (46, 6), (46, 7)})
+# count as unknown): legacy status 0 for pre-25 software, and the status frames we never
+# enable (4: alternate encoder, 5..7: absolute encoders, I accumulator).
+IGNORED_API = frozenset({(6, 0), (46, 4), (46, 5), (46, 6), (46, 7)})
 
 _BY_API = {(f.api_class, f.api_index): f for f in FRAMES.values()}
 
@@ -244,146 +251,6 @@ _BY_API = {(f.api_class, f.api_index): f for f in FRAMES.values()}
 def frame_for_api(api_class: int, api_index: int):
     """Return the :class:`Frame` with this API class and index, or None."""
     return _BY_API.get((api_class, api_index))
-
-
-class ParameterType(enum.IntEnum):
-    """
-    Parameter types as REVLib numbers them (and DESIGN.md section 5).
-
-    REV's frames JSON describes PARAMETER_WRITE_RESPONSE's type field as 1 int .. 4 bool;
-    REVLib and SPARK traffic captured by others use int32 0, uint32 1, float 2, bool 3. The
-    device checks the type itself (result code 2), so we only report this field.
-    """
-
-    INT32 = 0
-    UINT32 = 1
-    FLOAT = 2
-    BOOL = 3
-
-
-class Parameter(enum.IntEnum):
-    """The SPARK parameters this project writes (ids from REV's parameter table)."""
-
-    MOTOR_TYPE = 2
-    IDLE_MODE = 6
-    CLOSED_LOOP_SENSOR = 9
-    P_0 = 13
-    I_0 = 14
-    D_0 = 15
-    F_0 = 16
-    I_ZONE_0 = 17
-    OUTPUT_MIN_0 = 19
-    OUTPUT_MAX_0 = 20
-    ENCODER_COUNTS_PER_REV = 69
-    POSITION_CONVERSION = 112
-    VELOCITY_CONVERSION = 113
-    ANALOG_POSITION_CONVERSION = 119
-    ANALOG_VELOCITY_CONVERSION = 120
-    ANALOG_SENSOR_MODE = 122
-    POSITION_PID_WRAP_ENABLE = 149
-    POSITION_PID_MIN_INPUT = 150
-    POSITION_PID_MAX_INPUT = 151
-    STATUS_0_PERIOD = 158  # ms (the table says us, its defaults are REV's ms periods)
-    STATUS_1_PERIOD = 159
-    STATUS_2_PERIOD = 160
-    STATUS_3_PERIOD = 161
-
-
-@dataclass(frozen=True)
-class ParameterInfo:
-    """Type and factory default of one parameter."""
-
-    kind: ParameterType
-    default: object
-
-
-_U, _F, _B = ParameterType.UINT32, ParameterType.FLOAT, ParameterType.BOOL
-PARAMETERS: Dict[Parameter, ParameterInfo] = {
-    Parameter.MOTOR_TYPE: ParameterInfo(_U, 1),  # brushless
-    Parameter.IDLE_MODE: ParameterInfo(_U, 0),  # coast
-    Parameter.CLOSED_LOOP_SENSOR: ParameterInfo(_U, 0),  # none
-    Parameter.P_0: ParameterInfo(_F, 0.0),
-    Parameter.I_0: ParameterInfo(_F, 0.0),
-    Parameter.D_0: ParameterInfo(_F, 0.0),
-    Parameter.F_0: ParameterInfo(_F, 0.0),
-    Parameter.I_ZONE_0: ParameterInfo(_F, 0.0),
-    Parameter.OUTPUT_MIN_0: ParameterInfo(_F, -1.0),
-    Parameter.OUTPUT_MAX_0: ParameterInfo(_F, 1.0),
-    Parameter.ENCODER_COUNTS_PER_REV: ParameterInfo(_U, 4096),
-    Parameter.POSITION_CONVERSION: ParameterInfo(_F, 1.0),
-    Parameter.VELOCITY_CONVERSION: ParameterInfo(_F, 1.0),
-    Parameter.ANALOG_POSITION_CONVERSION: ParameterInfo(_F, 1.0),
-    Parameter.ANALOG_VELOCITY_CONVERSION: ParameterInfo(_F, 1.0),
-    Parameter.ANALOG_SENSOR_MODE: ParameterInfo(_U, 0),  # absolute
-    Parameter.POSITION_PID_WRAP_ENABLE: ParameterInfo(_B, False),
-    Parameter.POSITION_PID_MIN_INPUT: ParameterInfo(_F, 0.0),
-    Parameter.POSITION_PID_MAX_INPUT: ParameterInfo(_F, 0.0),
-    Parameter.STATUS_0_PERIOD: ParameterInfo(_U, 10),
-    Parameter.STATUS_1_PERIOD: ParameterInfo(_U, 250),
-    Parameter.STATUS_2_PERIOD: ParameterInfo(_U, 20),
-    Parameter.STATUS_3_PERIOD: ParameterInfo(_U, 20),
-}
-
-
-class MotorType(enum.IntEnum):
-    """Values of :attr:`Parameter.MOTOR_TYPE`."""
-
-    BRUSHED = 0
-    BRUSHLESS = 1
-
-
-class IdleMode(enum.IntEnum):
-    """Values of :attr:`Parameter.IDLE_MODE`."""
-
-    COAST = 0
-    BRAKE = 1
-
-
-class Sensor(enum.IntEnum):
-    """Values of :attr:`Parameter.CLOSED_LOOP_SENSOR`."""
-
-    NONE = 0
-    MAIN_ENCODER = 1
-    ANALOG = 2
-    ALT_ENCODER = 3
-    DUTY_CYCLE = 4
-
-
-class ParameterResult(enum.IntEnum):
-    """RESULT_CODE of PARAMETER_WRITE_RESPONSE."""
-
-    SUCCESS = 0
-    INVALID_ID = 1
-    MISMATCHED_TYPE = 2
-    ACCESS_MODE = 3
-    INVALID = 4
-    NOT_IMPLEMENTED = 5
-
-
-def parameter_to_bits(parameter: int, value) -> int:
-    """Return the u32 that carries ``value`` of ``parameter`` in PARAMETER_WRITE."""
-    kind = PARAMETERS[Parameter(parameter)].kind
-    if kind == ParameterType.FLOAT:
-        return struct.unpack('<I', struct.pack('<f', float(value)))[0]
-    if kind == ParameterType.BOOL:
-        return 1 if value else 0
-    if kind == ParameterType.INT32:
-        return int(value) & 0xFFFFFFFF
-    if not 0 <= int(value) <= 0xFFFFFFFF:
-        raise ValueError(f'{Parameter(parameter).name}={value} is not a uint32')
-    return int(value)
-
-
-def parameter_from_bits(parameter: int, bits: int):
-    """Return the value of ``parameter`` carried as the u32 ``bits``."""
-    kind = PARAMETERS[Parameter(parameter)].kind
-    if kind == ParameterType.FLOAT:
-        return struct.unpack('<f', struct.pack('<I', bits & 0xFFFFFFFF))[0]
-    if kind == ParameterType.BOOL:
-        return bool(bits)
-    if kind == ParameterType.INT32 and bits >> 31:
-        return bits - (1 << 32)
-    return bits
 
 
 def float32(value: float) -> float:
