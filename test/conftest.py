@@ -158,7 +158,15 @@ class Probe:
         self.goal_pub = node.create_publisher(PoseStamped, 'goal_pose', 10)
         self.odom_pub = node.create_publisher(Odometry, 'odom', 10)
         self.joint_pub = node.create_publisher(JointState, 'joint_states', 10)
-        self.command_pub = node.create_publisher(JointState, 'module_commands', 10)
+        self._command_pub = None
+
+    @property
+    def command_pub(self):
+        """Return a module_commands publisher, made on first use: one more commander."""
+        if self._command_pub is None:
+            from sensor_msgs.msg import JointState
+            self._command_pub = self.node.create_publisher(JointState, 'module_commands', 10)
+        return self._command_pub
 
     def _on_truth(self, msg) -> None:
         """Record the true pose with its stamp."""

@@ -16,6 +16,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
 
 from swerve_icr_ros.core.frames import FramesConfig
 from swerve_icr_ros.drive.interface import DriveIO, ERROR, OK, WARN
@@ -26,6 +27,9 @@ from swerve_icr_ros.nodes.ros_common import (
 
 #: Seconds between /diagnostics messages (and at once on a change of state).
 DIAGNOSTICS_PERIOD = 1.0
+
+#: Seconds between checks for more than one publisher on module_commands.
+COMMANDER_CHECK_PERIOD = 0.1
 
 
 class DriveNode(Node):
@@ -50,7 +54,29 @@ class DriveNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.commands = ModuleCommandInput(self, self.geometry, self.loop.command,
                                            self.steady)
+        self.create_service(SetBool, '~/enable', self._on_enable)
+        self.create_timer(COMMANDER_CHECK_PERIOD, self._check_commanders, clock=self.steady)
         self.create_timer(1.0 / rate, self._on_tick, clock=self.steady)
+        if not self.loop.enabled:
+            service = self.resolve_service_name('~/enable')
+            self.get_logger().warn(f'started disabled: call {service} with data: true to drive')
+
+    def _on_enable(self, request, response):
+        """Enable (drive on commands received from now on) or disable (zero drive at once)."""
+        self.loop.set_enabled(bool(request.data))
+        response.success = True
+        response.message = 'enabled' if request.data else 'disabled'
+        return response
+
+    def _check_commanders(self) -> None:
+        """Hold zero drive while more than one node publishes module_commands."""
+        topic = self.resolve_topic_name('module_commands')
+        publishers = self.get_publishers_info_by_topic(topic)
+        if len(publishers) > 1:
+            names = sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in publishers)
+            self.loop.hold(f'{len(publishers)} publishers on {topic} ({", ".join(names)})')
+        else:
+            self.loop.hold('')
 
     # ---- hooks for the subclasses -------------------------------------------------------
 
