@@ -6,11 +6,11 @@ from action_msgs.msg import GoalStatus, GoalStatusArray
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
-from test_controller_node import command_after, goal_verdict
 
 from swerve_icr_ros.core.kinematics import SwerveGeometry
 from swerve_icr_ros.nodes.controller_node import ControllerNode
 from swerve_icr_ros.nodes.send_goal import goal_message
+from test_controller_node import command_after, goal_verdict
 
 N = SwerveGeometry.paper_robot().module_count
 

@@ -49,8 +49,8 @@ def test_clamp_never_raises_and_keeps_the_limit(value):
     """Any float becomes a drive within +-Psi_max (non-finite: zero) and counts as clamped."""
     target, clamped = clamp_target(ModuleTarget(7.0, value), 10.0)
     assert clamped
-    expected = 0.0 if value != value or abs(value) == float('inf') else (10.0 if value > 0
-                                                                          else -10.0)
+    finite = value == value and abs(value) != float('inf')
+    expected = (10.0 if value > 0 else -10.0) if finite else 0.0
     assert target.drive_velocity == expected
     assert target.steer_angle == pytest.approx(7.0 - 2 * 3.141592653589793)
 
