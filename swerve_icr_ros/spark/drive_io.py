@@ -21,6 +21,7 @@ handler during ``start()`` makes ``start()`` raise 'start-up interrupted'.
 
 import logging
 import math
+import threading
 import time
 from typing import List, Optional, Sequence
 
@@ -89,6 +90,8 @@ class SparkDriveIO(DriveIO):
         self._write_error: Optional[str] = None
         self._troubles = (0, -math.inf)  # (error count, time it last grew)
         self._closed = False
+        self._start_thread: Optional[int] = None  # ident of the thread inside start()
+        self._start_done = threading.Event()
 
     @classmethod
     def open_bus(cls, bus: CanBusConfig, modules: Sequence[SparkModule],
@@ -137,8 +140,17 @@ class SparkDriveIO(DriveIO):
         Raise :class:`SparkStartupError` naming the device (and the parameter) that failed,
         or saying 'start-up interrupted' when close() came first.
         """
-        self._startup.run(self._supervisor.lock, self._states)
-        self._supervisor.start()
+        self._start_thread = threading.get_ident()
+        try:
+            self._startup.run(self._supervisor.lock, self._states)
+            self._supervisor.start()
+        except SparkStartupError:
+            if self._startup.aborted:
+                self._shutdown()  # close() left it to us
+            raise
+        finally:
+            self._start_thread = None
+            self._start_done.set()
 
     def set_enabled(self, enabled: bool) -> None:
         """Enable the SPARKs, or disable every one at once (all-zero heartbeat, then none)."""
@@ -151,11 +163,25 @@ class SparkDriveIO(DriveIO):
             self._log.error(f'set_enabled({enabled}): {self._write_error}')
 
     def close(self) -> None:
-        """Zero every drive, disable every SPARK, stop the threads, release the bus."""
+        """
+        Zero every drive, disable every SPARK, stop the threads, release the bus.
+
+        During start(), from another thread: abort it and return once it has shut down.
+        From a signal handler interrupting start() in this thread: abort it and return at
+        once; start() shuts down at its next step and raises 'start-up interrupted'.
+        """
+        self._startup.abort()
+        starter = self._start_thread
+        if starter is not None:
+            if starter == threading.get_ident():
+                return
+            self._start_done.wait(timeout=5.0)
+        self._shutdown()
+
+    def _shutdown(self) -> None:
         if self._closed:
             return
         self._closed = True
-        self._startup.abort()
         self._send_zero_drives()
         self._supervisor.stop()
         self._backend.close()
@@ -196,7 +222,9 @@ class SparkDriveIO(DriveIO):
         try:
             for index, (module, target) in enumerate(zip(self._modules, targets)):
                 sign = -1.0 if module.drive_inverted else 1.0
-                velocity = self._drive_setpoint(target.drive_velocity) if ready else 0.0
+                velocity = self._drive_setpoint(target.drive_velocity)
+                if not (ready and self._supervisor.enabled):
+                    velocity = 0.0
                 if module.drive_id in configured:
                     self._backend.send_velocity(module.drive_id, sign * velocity)
                 setpoint = self._steer_setpoint(index, module, target.steer_angle, ready)

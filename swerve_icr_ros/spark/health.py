@@ -9,10 +9,11 @@ a configured device before it is stored: a frame is rejected (the device is faul
 - its velocity exceeds the free speed times ``plausibility_margin``:
   ``|v| > margin * free_rpm * 2 pi / 60 / gear_ratio`` (wheel rad/s for a drive,
   steering-axis rad/s for a steer);
-- its position moved further since the previous frame than that speed allows:
-  ``|p - p_prev| > v_max * (dt + 2 T) + slack``, with ``T`` the frame's period (frames may
+- its position moved further since the last accepted frame than that speed allows:
+  ``|p - p_last| > v_max * (dt + 2 T) + slack``, with ``T`` the frame's period (frames may
   arrive in bursts) and ``slack`` the quantisation (encoder counts, float32, 10-bit ADC);
-  a steer angle's change is taken the short way round;
+  a steer angle's change is taken the short way round. Anchoring on the last *accepted*
+  frame keeps a run of garbage from walking the position away step by step;
 - a steer's absolute angle lies outside the sensor's one turn, [-0.1, 2 pi + 0.3] rad.
 
 Caveat: a random payload that happens to be plausible (small finite numbers near the last
@@ -51,6 +52,7 @@ class PlausibilityCheck:
         self._periods = {'STATUS_2': config.status_periods[2] / 1000.0,
                          'STATUS_3': config.status_periods[3] / 1000.0}
         self._configured_since = configured_since
+        self._accepted = {}  # (device, frame) -> (time, position) of the last accepted frame
 
     def __call__(self, device: int, name: str, values: dict, previous: DeviceFeedback,
                  now: float) -> Optional[str]:
@@ -65,27 +67,28 @@ class PlausibilityCheck:
         for key, value in values.items():
             if isinstance(value, float) and not math.isfinite(value):
                 return f'{key} is {value}'
-        last_seen = previous.seen.get(name, -math.inf)
-        allowance = limit * (now - last_seen + 2 * self._periods[name]) + POSITION_SLACK
-        comparable = last_seen > since
         if name == 'STATUS_2':
             velocity = values['PRIMARY_ENCODER_VELOCITY']
             if abs(velocity) > limit:
                 return f'velocity {velocity:.4g} rad/s beyond {limit:.3g} rad/s'
-            position, last = values['PRIMARY_ENCODER_POSITION'], previous.primary_position
-            if role == 'drive' and comparable and math.isfinite(last):
-                if abs(position - last) > allowance:
-                    return (f'position jumped {position - last:.4g} rad in '
-                            f'{now - last_seen:.3f} s (at most {allowance:.3g})')
-            return None
-        angle, last = values['ANALOG_POSITION'], previous.analog_position
-        if not ANALOG_RANGE[0] <= angle <= ANALOG_RANGE[1]:
-            return f'absolute angle {angle:.4g} rad outside the sensor turn'
-        if comparable and math.isfinite(last):
-            change = math.remainder(angle - last, TWO_PI)
+            position = values['PRIMARY_ENCODER_POSITION']
+            if role != 'drive':
+                return None  # a steer's hall position is not used
+        else:
+            position = values['ANALOG_POSITION']
+            if not ANALOG_RANGE[0] <= position <= ANALOG_RANGE[1]:
+                return f'absolute angle {position:.4g} rad outside the sensor turn'
+        key = (device, name)
+        last_time, last = self._accepted.get(key, (-math.inf, math.nan))
+        if last_time > since:  # the last accepted frame is in today's units
+            allowance = limit * (now - last_time + 2 * self._periods[name]) + POSITION_SLACK
+            change = position - last
+            if name == 'STATUS_3':
+                change = math.remainder(change, TWO_PI)
             if abs(change) > allowance:
-                return (f'absolute angle jumped {change:.3g} rad in {now - last_seen:.3f} s '
-                        f'(at most {allowance:.3g})')
+                return (f'position jumped {change:.4g} rad in {now - last_time:.3f} s (at '
+                        f'most {allowance:.3g})')
+        self._accepted[key] = (now, position)
         return None
 
 

@@ -42,6 +42,11 @@ class StartupSequence:
         self._aborted = threading.Event()
         self.firmware: Dict[int, FirmwareVersion] = {}
 
+    @property
+    def aborted(self) -> bool:
+        """Return True once :meth:`abort` was called."""
+        return self._aborted.is_set()
+
     def abort(self) -> None:
         """Make the running (or next) start-up raise 'start-up interrupted'."""
         self._aborted.set()
