@@ -8,10 +8,9 @@ import can
 from can.interfaces.virtual import VirtualBus
 import pytest
 
-from swerve_icr_ros.drive.interface import ModuleTarget
+from swerve_icr_ros.drive.interface import ERROR, ModuleTarget, OK
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.bus_load import estimate_bus_load, frame_bits
-from swerve_icr_ros.drive.interface import ERROR, OK
 from swerve_icr_ros.spark.config import (drive_configuration, SparkDriveConfig, SparkModule,
                                          steer_configuration)
 from swerve_icr_ros.spark.drive_io import SparkDriveIO, SparkStartupError

@@ -13,11 +13,11 @@ import pytest
 
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.backend import ParameterWrite
-from swerve_icr_ros.spark.spark_max import SparkMaxBackend
 from swerve_icr_ros.spark.emulator import (CIM_DRIVE, EmulatedSpark, HEARTBEAT_TIMEOUT,
                                            SparkMaxEmulator)
 from swerve_icr_ros.spark.emulator_main import build_devices, parse_args, reset_schedule
 from swerve_icr_ros.spark.protocol import FRAMES, Parameter
+from swerve_icr_ros.spark.spark_max import SparkMaxBackend
 
 DEVICE = 7
 
