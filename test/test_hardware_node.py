@@ -62,7 +62,8 @@ class Bench:
 
     def parameters(self, **extra):
         values = dict(can_interface='virtual', can_channel=self.channel,
-                      steer_offsets=OFFSETS, **extra)
+                      steer_offsets=OFFSETS, start_enabled=True)
+        values.update(extra)
         return [Parameter(name, value=value) for name, value in values.items()]
 
     def close(self):
@@ -348,7 +349,7 @@ try:
     node = 'swerve_hardware:'  # node-specific, as the file's section is
     main(['--ros-args', '--params-file', {config!r}, '-p', node + 'can_interface:=virtual',
           '-p', node + 'can_channel:=' + channel,
-          '-p', node + 'steer_offsets:=' + str(OFFSETS)])
+          '-p', node + 'steer_offsets:=' + str(OFFSETS), '-p', node + 'start_enabled:=true'])
     code = 0
 except SystemExit as end:
     code = end.code
@@ -404,6 +405,7 @@ def test_signal_zeroes_setpoints_then_every_spark_disables(domain_env, signum):
 def test_controller_drives_the_emulated_robot_to_a_goal(running, executor, ros_context):
     from swerve_icr_ros.nodes.controller_node import ControllerNode
     bench, node, probe = running
+    probe.node.destroy_publisher(probe.commands)   # the controller is the one commander
     controller = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('kp', value=2.0), Parameter('position_tolerance', value=0.01),
         Parameter('yaw_tolerance', value=0.01)])
