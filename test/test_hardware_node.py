@@ -435,3 +435,46 @@ def test_controller_drives_the_emulated_robot_to_a_goal(running, executor, ros_c
     # the odometry came from the emulated wheels: every one of them turned
     for device in DRIVE_IDS:
         assert abs(bench.emulator.state(device).output_angle) * GEOMETRY.wheel_radius > 0.05
+
+
+def call_enable(executor, probe, node, value):
+    """Call the hardware node's ~/enable and return the answer."""
+    from std_srvs.srv import SetBool
+    client = probe.node.create_client(SetBool, f'{node.get_name()}/enable')
+    spin_until(executor, client.service_is_ready, 3.0, 'the enable service')
+    future = client.call_async(SetBool.Request(data=value))
+    spin_until(executor, future.done, 3.0, 'the enable answer')
+    return future.result()
+
+
+def test_enable_false_disables_every_spark_and_true_drives_on_new_commands(running,
+                                                                            executor):
+    """~/enable false: every SPARK disabled within 0.1 s; true: drives on new commands."""
+    bench, node, probe = running
+    emulator = bench.emulator
+    spin_commanding(executor, probe, [0.0] * 4, [2.0] * 4, 0.2)
+    spin_until(executor, lambda: emulator.state(1).setpoint == 2.0, 2.0, 'driving')
+    asked = time.monotonic()
+    assert call_enable(executor, probe, node, False).success
+    spin_until(executor, lambda: not any(emulator.state(d).enabled
+                                         for d in DRIVE_IDS + STEER_IDS), 2.0, 'disabled')
+    latest = max(emulator.state(d).disabled_at for d in DRIVE_IDS + STEER_IDS)
+    assert latest - asked < 0.1 + 0.05   # the all-zero heartbeat, at most one tick late
+    spin_commanding(executor, probe, [0.0] * 4, [2.0] * 4, 0.3)
+    assert not any(emulator.state(d).enabled for d in DRIVE_IDS + STEER_IDS)
+    assert call_enable(executor, probe, node, True).success
+    spin_commanding_until(executor, probe, [0.0] * 4, [3.0] * 4,
+                          lambda: all(emulator.state(d).enabled for d in DRIVE_IDS)
+                          and emulator.state(1).setpoint == 3.0, 3.0, 'driving again')
+
+
+def test_the_real_robot_starts_disabled(bench, ros_context, executor):
+    """Without start_enabled the SPARKs get no heartbeat: commands do not move them."""
+    node = HardwareNode(context=ros_context,
+                        parameter_overrides=bench.parameters(start_enabled=False))
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    spin_commanding(executor, probe, [0.0] * 4, [2.0] * 4, 0.5)
+    assert not any(bench.emulator.state(d).enabled for d in DRIVE_IDS + STEER_IDS)
+    assert diagnostic_values(probe.device_status('node'))['enabled'] == 'False'
