@@ -61,9 +61,8 @@ class Bench:
         self.emulator.start()
 
     def parameters(self, **extra):
-        values = dict(can_interface='virtual', can_channel=self.channel,
-                      steer_offsets=OFFSETS, start_enabled=True)
-        values.update(extra)
+        values = {'can_interface': 'virtual', 'can_channel': self.channel,
+                  'steer_offsets': OFFSETS, 'start_enabled': True, **extra}
         return [Parameter(name, value=value) for name, value in values.items()]
 
     def close(self):
@@ -447,8 +446,7 @@ def call_enable(executor, probe, node, value):
     return future.result()
 
 
-def test_enable_false_disables_every_spark_and_true_drives_on_new_commands(running,
-                                                                            executor):
+def test_enable_false_disables_every_spark_and_true_drives_again(running, executor):
     """~/enable false: every SPARK disabled within 0.1 s; true: drives on new commands."""
     bench, node, probe = running
     emulator = bench.emulator
