@@ -20,8 +20,11 @@ import numpy as np  # noqa: E402
 
 from swerve_icr_ros.survey.verifier import sensor_speeds, SurveyReport  # noqa: E402
 
-WHEEL_COLOURS = ('tab:blue', 'tab:orange', 'tab:green', 'tab:purple', 'tab:brown',
-                 'tab:pink', 'tab:olive', 'tab:cyan')
+WHEEL_COLOURS = ('tab:orange', 'tab:green', 'tab:purple', 'tab:brown', 'tab:pink',
+                 'tab:olive', 'tab:cyan', 'tab:grey')
+
+#: Swept floor: light to dark blue by time, clear of the gold unswept and red violated cells.
+SWEPT_COLOURS = ListedColormap(matplotlib.colormaps['Blues'](np.linspace(0.2, 0.85, 256)))
 
 
 def efficiency(report: SurveyReport, sensor_width: float) -> float:
@@ -50,7 +53,7 @@ def coverage_figure(path: Path, poses: np.ndarray, report: SurveyReport, footpri
     fig, ax = plt.subplots(figsize=(10, 6))
     extent = (x0, x1, y0, y1)
     swept = np.where(np.isfinite(report.first_swept), report.first_swept, np.nan)
-    image = ax.imshow(swept, origin='lower', extent=extent, cmap='viridis', alpha=0.45,
+    image = ax.imshow(swept, origin='lower', extent=extent, cmap=SWEPT_COLOURS, alpha=0.7,
                       interpolation='nearest')
     fig.colorbar(image, ax=ax, orientation='horizontal', shrink=0.6, pad=0.12,
                  label='swept at survey speed: time (s)')
