@@ -4,14 +4,15 @@ import math
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from kinematics_helpers import (rigid_body_module_velocities, slave_velocities,
+                                wheel_speeds_and_angles)
 import numpy as np
 import pytest
 from strategies import angles, geometries, poses, twists
 
 from swerve_icr_ros.core.kinematics import (
     ForwardKinematics, g_inverse, g_matrix, instantaneous_center_of_rotation,
-    master_input_from_twist, rigid_body_module_velocities, slave_velocities,
-    SteerAngleOptimizer, SwerveGeometry, wheel_speeds_and_angles)
+    master_input_from_twist, SteerAngleOptimizer, SwerveGeometry)
 from swerve_icr_ros.core.se2 import wrap_angle
 
 PROPERTY = settings(max_examples=60, deadline=None)

@@ -2,11 +2,11 @@
 
 import math
 
+from kinematics_helpers import slave_velocities, wheel_speeds_and_angles
 import numpy as np
 import pytest
 
-from swerve_icr_ros.core.kinematics import (
-    master_input_from_twist, slave_velocities, SwerveGeometry, wheel_speeds_and_angles)
+from swerve_icr_ros.core.kinematics import master_input_from_twist, SwerveGeometry
 from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
 from swerve_icr_ros.core.se2 import wrap_angle
 

@@ -86,12 +86,14 @@ def _peak_wheel_speed_per_gain(geometry: SwerveGeometry, goal_theta: float,
     Return max_i s*|A_i(theta(s)) @ e0| for each s, theta(s) = theta_d - e0_theta*s.
 
     A_i(theta) @ e0 is the rigid body of :func:`rigid_point_velocities` with the reference
-    velocity (e0_x, e0_y) and turn rate e0_theta, here for every s (rows) and module at once.
+    velocity (e0_x, e0_y) and turn rate e0_theta: the one rigid-body formula of the package.
     """
-    theta = goal_theta - e0[2] * s
-    points = as_complex(geometry.positions)
-    velocities = complex(e0[0], e0[1]) + (1j * e0[2] * np.exp(1j * theta))[:, None] * points
-    return s * np.max(np.abs(velocities), axis=1)
+    points = as_complex(geometry.positions).tolist()
+    reference = complex(e0[0], e0[1])
+    peaks = [max(abs(v) for v in rigid_point_velocities(points, goal_theta - e0[2] * si,
+                                                        reference, e0[2]))
+             for si in np.atleast_1d(s)]
+    return np.asarray(s) * np.array(peaks)
 
 
 def exact_kp_bound(geometry: SwerveGeometry, start: Pose2D, goal: Pose2D) -> float:

@@ -175,18 +175,6 @@ def rigid_point_velocities(points: Sequence[complex], theta: float,
     return [reference_velocity + turn * p for p in points]
 
 
-def rigid_body_module_velocities(positions: np.ndarray, theta: float,
-                                 twist: Sequence[float]) -> np.ndarray:
-    """
-    Velocity of every module in odom from the robot's twist (eq. 3-8).
-
-    m_dot_i = r_dot + omega * J @ R(theta) @ p_i, with twist = (x_dot, y_dot, omega) in odom.
-    Returns an (n, 2) array.
-    """
-    return as_xy(np.array(rigid_point_velocities(as_complex(positions), theta,
-                                                 complex(twist[0], twist[1]), twist[2])))
-
-
 def g_column(master_position: np.ndarray, theta: float) -> tuple:
     """
     Return (g_x, g_y) = -J @ R(theta) @ p_m, the top of G's third column (eq. 14).
@@ -228,19 +216,6 @@ def master_input_from_twist(master_position: np.ndarray, theta: float,
     return np.array([x_dot - gx * omega, y_dot - gy * omega, omega])
 
 
-def slave_velocities(positions: np.ndarray, master: int, theta: float,
-                     u: Sequence[float]) -> np.ndarray:
-    """
-    Velocity in odom of every module, the master included, from the master input u.
-
-    m_dot_i = m_dot_m + omega * J @ R(theta) @ (p_i - p_m) (eq. 5-8 rewritten about the
-    master). Every slave's drive axis then passes through the ICR. Returns (n, 2).
-    """
-    points = as_complex(positions)
-    return as_xy(np.array(rigid_point_velocities(points - points[master], theta,
-                                                 complex(u[0], u[1]), u[2])))
-
-
 def wheel_commands(module_velocities: Sequence[complex], theta: float,
                    wheel_radius: float) -> tuple:
     """
@@ -254,14 +229,6 @@ def wheel_commands(module_velocities: Sequence[complex], theta: float,
     speeds = [abs(v) / wheel_radius for v in module_velocities]
     angles = [wrap_angle(cmath.phase(v) - theta) for v in module_velocities]
     return speeds, angles
-
-
-def wheel_speeds_and_angles(module_velocities: np.ndarray, theta: float,
-                            wheel_radius: float) -> tuple:
-    """Return :func:`wheel_commands` (eq. 11-12) for (n, 2) module velocities, as arrays."""
-    speeds, angles = wheel_commands(as_complex(module_velocities).tolist(), theta,
-                                    wheel_radius)
-    return np.array(speeds), np.array(angles)
 
 
 def instantaneous_center_of_rotation(x: float, y: float, twist: Sequence[float],
@@ -289,14 +256,19 @@ class ForwardKinematics:
     """
 
     def __init__(self, geometry: SwerveGeometry):
-        """Precompute pinv(A) for the geometry (rank 3 whenever two modules differ)."""
-        a, b = geometry.positions[:, 0], geometry.positions[:, 1]
+        """
+        Precompute pinv(A) for the geometry (rank 3 whenever two modules differ).
+
+        Column j of A is the rigid body (:func:`rigid_point_velocities`, theta = 0) for the
+        unit twist e_j, so the model inverted here is the one the controller commands.
+        """
+        points = as_complex(geometry.positions).tolist()
+        columns = [rigid_point_velocities(points, 0.0, reference, omega)
+                   for reference, omega in ((1.0 + 0j, 0.0), (1j, 0.0), (0j, 1.0))]
+        rows = np.array([[c.real for c in column] for column in columns]
+                        + [[c.imag for c in column] for column in columns])  # (6, n)
         n = geometry.module_count
-        rows = np.zeros((2 * n, 3))
-        rows[0::2, 0] = 1.0
-        rows[0::2, 2] = -b
-        rows[1::2, 1] = 1.0
-        rows[1::2, 2] = a
+        rows = rows.reshape(2, 3, n).transpose(2, 0, 1).reshape(2 * n, 3)
         self._a = rows
         self._a_pinv = np.linalg.pinv(rows)
         self._radius = geometry.wheel_radius
