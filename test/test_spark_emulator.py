@@ -255,3 +255,81 @@ def test_reset_loses_the_configuration_goes_quiet_and_reports_has_reset(buses):
     assert 'STATUS_2' not in collect(client, 0.1)  # off again, as from power-on
     send(client, 'CLEAR_FAULTS')
     assert wait_for(lambda: not emulator.state(DEVICE).has_reset)
+
+
+def heartbeat(client, devices):
+    send(client, 'SECONDARY_HEARTBEAT', device=0,
+         ENABLED_SPARKS_BITFIELD=protocol.heartbeat_bitfield(devices))
+
+
+def test_a_heartbeat_without_the_bit_disables_at_once(buses):
+    emulator, client = buses
+    heartbeat(client, [DEVICE])
+    assert wait_for(lambda: emulator.state(DEVICE).enabled)
+    assert math.isnan(emulator.state(DEVICE).disabled_at)
+    heartbeat(client, [])
+    assert wait_for(lambda: not emulator.state(DEVICE).enabled, timeout=0.05)
+    when = emulator.state(DEVICE).disabled_at
+    assert emulator.heartbeats[-1] == (when, 0)  # disabled by that very frame
+    heartbeat(client, [DEVICE])
+    assert wait_for(lambda: emulator.state(DEVICE).enabled)
+
+
+def test_a_heartbeat_locked_device_says_so_and_ignores_our_heartbeat(buses):
+    emulator, client = buses
+    emulator.device(DEVICE).heartbeat_locked = True
+    values = receive(client, 'STATUS_0')
+    while not values['PRIMARY_HEARTBEAT_LOCK']:  # frames sent before the switch
+        values = receive(client, 'STATUS_0')
+    for _ in range(5):
+        heartbeat(client, [DEVICE])
+        time.sleep(0.01)
+    assert not emulator.state(DEVICE).enabled
+
+
+def test_unique_ids_are_broadcast_and_a_twin_answers_too():
+    channel = f'spark-emulator-test-{uuid.uuid4().hex}'
+    with can.Bus(interface='virtual', channel=channel) as emulator_bus, \
+            can.Bus(interface='virtual', channel=channel) as client, \
+            SparkMaxEmulator(emulator_bus, [EmulatedSpark(DEVICE, twin_unique_id=0xBEEF)],
+                             unique_id_period=0.05):
+        ids = set()
+        end = time.monotonic() + 0.5
+        spec = FRAMES['UNIQUE_ID_BROADCAST']
+        while time.monotonic() < end and len(ids) < 2:
+            message = client.recv(timeout=0.1)
+            if message is not None and message.arbitration_id == spec.arbitration_id(DEVICE):
+                ids.add(spec.decode(message.data)['UNIQUE_ID'])
+        assert ids == {0x5A000000 + DEVICE, 0xBEEF}
+        # two devices, two answers to one request
+        request = FRAMES['GET_FIRMWARE_VERSION']
+        client.send(can.Message(arbitration_id=request.arbitration_id(DEVICE),
+                                is_extended_id=True, is_remote_frame=True, dlc=8))
+        assert receive(client, 'GET_FIRMWARE_VERSION') is not None
+        assert receive(client, 'GET_FIRMWARE_VERSION') is not None
+
+
+def test_a_payload_override_replaces_the_status_data(buses):
+    emulator, client = buses
+    emulator.device(DEVICE).payload_override['STATUS_0'] = lambda: b'\xff' * 8
+    spec = FRAMES['STATUS_0']
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:
+        message = client.recv(timeout=0.1)
+        if message is not None and message.arbitration_id == spec.arbitration_id(DEVICE) \
+                and bytes(message.data) == b'\xff' * 8:
+            break
+    else:
+        pytest.fail('no overridden STATUS_0')
+
+
+def test_a_reset_reloads_the_flash_contents_not_the_factory_defaults(buses):
+    emulator, client = buses
+    emulator.device(DEVICE).flash = {int(Parameter.P_0): 0.125}
+    bits = protocol.parameter_to_bits(Parameter.P_0, 0.25)
+    send(client, 'PARAMETER_WRITE', PARAMETER_ID=int(Parameter.P_0), VALUE=bits)
+    assert wait_for(lambda: emulator.state(DEVICE).parameters[Parameter.P_0] == 0.25)
+    emulator.reset(DEVICE, boot_time=0.01)
+    state = emulator.state(DEVICE)
+    assert state.parameters[Parameter.P_0] == 0.125  # burnt value, not written, not factory
+    assert state.parameters[Parameter.I_0] == protocol.PARAMETERS[Parameter.I_0].default
