@@ -227,7 +227,7 @@ def test_runtime_desaturation_keeps_the_straight_path_and_arrives_sooner():
 
     The state moves on the straight line x = y = theta from (0, 0, 0) to (1, 1, 1), does not
     overshoot, keeps every wheel <= Psi_max, and settles at least four times sooner than
-    with the paper's fixed k_p = 0.4714 (DESIGN.md section 3).
+    with the paper's fixed k_p = 0.4714 (docs/design.md §4.1).
     """
     times, states, commands, _ = run_closed_loop(10.0, dt=0.005, duration=4.0,
                                                  desaturate=True)

@@ -1,4 +1,4 @@
-"""Tests of the plant model: actuator lags and limits, scrub, noise (DESIGN.md section 6)."""
+"""Tests of the plant model: actuator lags and limits, scrub, noise (docs/design.md §5.6)."""
 
 import math
 

@@ -98,7 +98,7 @@ def _peak_wheel_speed_per_gain(geometry: SwerveGeometry, goal_theta: float,
 
 def exact_kp_bound(geometry: SwerveGeometry, start: Pose2D, goal: Pose2D) -> float:
     """
-    Return the largest k_p for which no wheel exceeds Psi_max on the way (DESIGN.md s. 2).
+    Return the largest k_p for which no wheel exceeds Psi_max on the way (docs/design.md §2.10).
 
     Along the closed loop e(t) = e0*s with s = exp(-k_p t) in (0, 1] and
     theta = theta_d - e0_theta*s, so |m_dot_i| = k_p * s * |A_i(theta) @ e0| with

@@ -1,7 +1,7 @@
 """
 ICR-based master-slave kinematics of a swerve robot (the paper's section 3).
 
-Notation (DESIGN.md section 2): the state x = (x, y, theta) is base_link in odom; module i
+Notation (docs/design.md §2.1): the state x = (x, y, theta) is base_link in odom; module i
 sits at p_i = (a_i, b_i) in base_link; R(theta) is the rotation and J the quarter turn
 (:mod:`swerve_icr_ros.core.se2`). The master module m is the one whose ground velocity is
 commanded; every other module is a slave that follows from the rigid body.

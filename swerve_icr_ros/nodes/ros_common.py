@@ -117,7 +117,7 @@ def module_commands_message(geometry: SwerveGeometry, stamp, steer_angles: Seque
     """
     Build ``module_commands``: steer joints carry position, drive joints velocity.
 
-    The field a joint is not commanded in is NaN (the contract in DESIGN.md section 4).
+    The field a joint is not commanded in is NaN (the contract, docs/design.md §5.4).
     """
     msg = JointState()
     msg.header.stamp = stamp
