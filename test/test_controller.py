@@ -1,4 +1,4 @@
-"""Tests of the master-slave controller: eq. 21-23 plus what a real robot needs (DESIGN s. 3)."""
+"""Tests of the master-slave controller: eq. 21-23 plus what a real robot needs (docs/design.md §4)."""
 
 import math
 
