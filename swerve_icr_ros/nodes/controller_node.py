@@ -41,9 +41,10 @@ from swerve_icr_ros.core.commander import Commander, CommanderConfig, GoalStatus
 from swerve_icr_ros.core.controller import (ControllerConfig, ControllerState,
                                             MasterSlaveController)
 from swerve_icr_ros.core.frames import FramesConfig
+from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.core.parameters import check_ranges, parameter, parameter_specs
 from swerve_icr_ros.nodes.ros_common import (
-    coerce, declare_config, declare_geometry, diagnostic_status, module_commands_message, OK,
+    coerce, declare_configs, diagnostic_status, module_commands_message, OK,
     pose_from_message, run_node, stamp_key, stamp_ns, WARN)
 
 #: Watchdog period (s) unless odom_timeout is shorter than twice this.
@@ -77,15 +78,19 @@ class ControllerNodeConfig:
 class ControllerNode(Node):
     """Drives the robot to the latest accepted goal with the master-slave controller."""
 
+    #: The config classes whose fields are this node's parameters, in declaration order.
+    CONFIGS = (GeometryConfig, FramesConfig, ControllerNodeConfig, ControllerConfig,
+               CommanderConfig)
+
     def __init__(self, **kwargs):
         """Declare and validate the parameters (ValueError naming one), then wire topics."""
         super().__init__('swerve_controller', **kwargs)
-        self.geometry = declare_geometry(self)
-        self.frames = declare_config(self, FramesConfig)
-        self.timing = declare_config(self, ControllerNodeConfig)
-        controller = MasterSlaveController(self.geometry,
-                                           declare_config(self, ControllerConfig))
-        self.commander = Commander(controller, declare_config(self, CommanderConfig),
+        configs = declare_configs(self, self.CONFIGS)
+        self.geometry = configs[GeometryConfig].geometry()
+        self.frames = configs[FramesConfig]
+        self.timing = configs[ControllerNodeConfig]
+        controller = MasterSlaveController(self.geometry, configs[ControllerConfig])
+        self.commander = Commander(controller, configs[CommanderConfig],
                                    self.frames.odom_frame)
         self.controller = controller
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)

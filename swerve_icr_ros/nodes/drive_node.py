@@ -19,11 +19,12 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from swerve_icr_ros.core.frames import FramesConfig
+from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.drive.interface import DriveIO, ERROR, OK, WARN
 from swerve_icr_ros.drive.loop import DriveLoop, DriveLoopConfig, DriveSample
 from swerve_icr_ros.nodes.ros_common import (
-    declare_config, declare_geometry, diagnostic_status, joint_state_message,
-    ModuleCommandInput, odometry_message)
+    declare_configs, diagnostic_status, joint_state_message, ModuleCommandInput,
+    odometry_message)
 
 #: Seconds between /diagnostics messages (and at once on a change of state).
 DIAGNOSTICS_PERIOD = 1.0
@@ -35,12 +36,17 @@ COMMANDER_CHECK_PERIOD = 0.1
 class DriveNode(Node):
     """The skeleton of a hardware node: parameters, the drive loop, its publications."""
 
-    def __init__(self, node_name: str, loop_config_class=DriveLoopConfig, **kwargs):
-        """Declare the geometry, the frames and the drive-loop parameters."""
+    #: The config classes whose fields are this node's parameters, in declaration order.
+    CONFIGS = (GeometryConfig, FramesConfig, DriveLoopConfig)
+
+    def __init__(self, node_name: str, **kwargs):
+        """Declare every parameter of :attr:`CONFIGS` (ValueError naming a bad one)."""
         super().__init__(node_name, **kwargs)
-        self.geometry = declare_geometry(self)
-        self.frames = declare_config(self, FramesConfig)
-        self.loop_config = declare_config(self, loop_config_class)
+        self.configs = declare_configs(self, self.CONFIGS)
+        self.geometry = self.configs[GeometryConfig].geometry()
+        self.frames = self.configs[FramesConfig]
+        self.loop_config = next(c for c in self.configs.values()
+                                if isinstance(c, DriveLoopConfig))
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.loop = None
         self._last_diagnostics_ns = 0

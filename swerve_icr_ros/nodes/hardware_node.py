@@ -18,10 +18,13 @@ exits 0.
 
 from dataclasses import dataclass
 
+from swerve_icr_ros.core.frames import FramesConfig
+from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.core.parameters import check_ranges, parameter
 from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.drive.loop import DriveLoopConfig
 from swerve_icr_ros.nodes.drive_node import DriveNode
-from swerve_icr_ros.nodes.ros_common import declare_config, run_node
+from swerve_icr_ros.nodes.ros_common import run_node
 from swerve_icr_ros.spark.config import CanBusConfig, SparkDriveConfig, SparkModulesConfig
 from swerve_icr_ros.spark.drive_io import SparkDriveIO
 
@@ -41,6 +44,9 @@ class HardwareRateConfig:
 class HardwareNode(DriveNode):
     """The SPARK MAX drive of the robot: commands in, joint states and odometry out."""
 
+    CONFIGS = (GeometryConfig, FramesConfig, DriveLoopConfig, HardwareRateConfig,
+               CanBusConfig, SparkModulesConfig, SparkDriveConfig)
+
     def __init__(self, **kwargs):
         """
         Declare and validate the parameters, open the bus and start every SPARK.
@@ -49,10 +55,10 @@ class HardwareNode(DriveNode):
         missing, too old or refuses its configuration.
         """
         super().__init__('swerve_hardware', **kwargs)
-        rate = declare_config(self, HardwareRateConfig).update_rate
-        bus = declare_config(self, CanBusConfig)
-        modules = declare_config(self, SparkModulesConfig).modules(self.geometry.names)
-        config = declare_config(self, SparkDriveConfig)
+        rate = self.configs[HardwareRateConfig].update_rate
+        bus = self.configs[CanBusConfig]
+        modules = self.configs[SparkModulesConfig].modules(self.geometry.names)
+        config = self.configs[SparkDriveConfig]
         self.io = SparkDriveIO.open_bus(bus, modules, config, write_rate=rate,
                                         max_wheel_speed=self.geometry.max_wheel_speed,
                                         logger=self.get_logger())

@@ -103,6 +103,11 @@ def declare_config(node: Node, config_class, **extra):
     return config_class(**values, **extra)
 
 
+def declare_configs(node: Node, config_classes) -> dict:
+    """Declare the parameters of every config class, in order; return {class: config}."""
+    return {cls: declare_config(node, cls) for cls in config_classes}
+
+
 def declare_geometry(node: Node) -> SwerveGeometry:
     """
     Declare the shared robot geometry (read-only) and return it, validated.

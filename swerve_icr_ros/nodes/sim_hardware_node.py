@@ -10,24 +10,30 @@ tick waits until the command answering the last odometry (same header stamp) has
 so a closed loop through the controller is exactly repeatable.
 """
 
+import dataclasses
+
 from nav_msgs.msg import Odometry
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMessage
 
+from swerve_icr_ros.core.frames import FramesConfig
+from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
 from swerve_icr_ros.drive.sim_io import SimConfig, SimDriveIO, SimDriveLoopConfig
 from swerve_icr_ros.nodes.drive_node import DriveNode
-from swerve_icr_ros.nodes.ros_common import declare_config, odometry_message, run_node
+from swerve_icr_ros.nodes.ros_common import odometry_message, run_node
 
 
 class SimHardwareNode(DriveNode):
     """Simulated swerve hardware: commands in, encoders, odometry and ground truth out."""
 
+    CONFIGS = (GeometryConfig, FramesConfig, SimDriveLoopConfig, SimConfig, PlantConfig)
+
     def __init__(self, **kwargs):
         """Declare and validate the parameters, build the plant, start the loop (ValueError)."""
-        super().__init__('swerve_sim_hardware', SimDriveLoopConfig, **kwargs)
-        self.sim = declare_config(self, SimConfig)
-        plant_config = declare_config(self, PlantConfig, seed=self.sim.seed)
+        super().__init__('swerve_sim_hardware', **kwargs)
+        self.sim = self.configs[SimConfig]
+        plant_config = dataclasses.replace(self.configs[PlantConfig], seed=self.sim.seed)
         plant = SwervePlant(self.geometry, plant_config, self.sim.start_pose)
         self.ticks = 0
         self._odom_stamp = None
