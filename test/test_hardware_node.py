@@ -188,7 +188,12 @@ def test_joint_states_and_odom_follow_the_emulated_motion(running, executor):
     for i in range(n):
         assert joints.position[i] == pytest.approx(0.0, abs=0.02)  # offsets calibrated
         assert joints.velocity[n + i] == pytest.approx(5.0, abs=0.1)
-        assert joints.effort[n + i] > 0.0  # motor current
+    assert list(joints.effort) == []   # effort is N m by the message; current is in diagnostics
+    spin_until(executor, lambda: probe.device_status(f'{GEOMETRY.names[0]}_drive'), 2.0,
+               'device diagnostics')
+    for name in GEOMETRY.names:
+        current = diagnostic_values(probe.device_status(f'{name}_drive'))['current']
+        assert float(current.split()[0]) > 0.0  # motor current, in A
     odom = probe.odom[-1]
     assert odom.header.frame_id == 'odom' and odom.child_frame_id == 'base_link'
     assert odom.twist.twist.linear.x == pytest.approx(0.5, abs=0.02)  # r * 5 rad/s

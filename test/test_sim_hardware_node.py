@@ -29,7 +29,8 @@ def test_publishes_the_contract_topics(make_node, probe, spin):
     joints = probe.joint_states[-1]
     assert joints.name == ([f'{m}_steer_joint' for m in PAPER.names]
                            + [f'{m}_drive_joint' for m in PAPER.names])
-    assert len(joints.position) == len(joints.velocity) == len(joints.effort) == 2 * N
+    assert len(joints.position) == len(joints.velocity) == 2 * N
+    assert len(joints.effort) == 0   # effort is N m by the message: none is measured
     odom = probe.odometry[-1]
     assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
     pose = pose_from_message(odom.pose.pose)

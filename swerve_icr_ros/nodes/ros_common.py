@@ -201,7 +201,12 @@ class ModuleCommandInput:
 
 def joint_state_message(geometry: SwerveGeometry, stamp,
                         measurements: Sequence[ModuleMeasurement]) -> JointState:
-    """Build ``joint_states``: every joint with position and velocity, current as effort."""
+    """
+    Build ``joint_states``: every joint with position and velocity, ``effort`` empty.
+
+    The message defines effort in N m; the SPARKs report motor current in A, which goes to
+    ``/diagnostics`` (per device) instead of being passed off as a torque.
+    """
     msg = JointState()
     msg.header.stamp = stamp
     n = geometry.module_count
@@ -211,8 +216,6 @@ def joint_state_message(geometry: SwerveGeometry, stamp,
                     + [float(m.drive_position) for m in measurements])
     msg.velocity = ([float(m.steer_velocity) for m in measurements]
                     + [float(m.drive_velocity) for m in measurements])
-    msg.effort = ([float(m.steer_current) for m in measurements]
-                  + [float(m.drive_current) for m in measurements])
     return msg
 
 
