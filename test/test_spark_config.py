@@ -8,8 +8,8 @@ from hypothesis import given, strategies as st
 import pytest
 
 from swerve_icr_ros.core.parameters import parameter_specs
-from swerve_icr_ros.spark.config import (CanBusConfig, drive_configuration, SparkDriveConfig,
-                                         SparkModulesConfig, steer_configuration)
+from swerve_icr_ros.spark.config import CanBusConfig, SparkDriveConfig, SparkModulesConfig
+from swerve_icr_ros.spark.parameter_writes import drive_configuration, steer_configuration
 from swerve_icr_ros.spark.protocol import Parameter
 
 yaml = pytest.importorskip('yaml')  # PyYAML, as the ROS parameter files need

@@ -8,8 +8,8 @@ the unit conversion, setpoints and feedback here; configuration is in
 :mod:`~swerve_icr_ros.spark.config`, the heartbeat and reset handling in
 :mod:`~swerve_icr_ros.spark.supervision`, health in :mod:`~swerve_icr_ros.spark.health`.
 
-Module convention kept in software: a per-module sign (``*_inverted``) and the
-absolute-encoder zero (``steer_offset``): ``angle = sign * (sensor - offset)``.
+The module convention (signs, absolute-sensor zero, the setpoint clamp) is in
+:mod:`~swerve_icr_ros.spark.units`.
 
 Safety: while any device is silent, faulted, implausible, reconfiguring or locked, or the
 bus misbehaves, ``read()`` says ``ready`` false and ``write()`` commands every drive to zero
@@ -27,12 +27,12 @@ from typing import List, Optional, Sequence
 
 import can
 
-from swerve_icr_ros.core.se2 import wrap_angle
 from swerve_icr_ros.drive.interface import (DriveInputs, DriveIO, ERROR, ModuleMeasurement,
                                             ModuleTarget)
+from swerve_icr_ros.spark import units
 from swerve_icr_ros.spark.backend import MotorControllerBackend
 from swerve_icr_ros.spark.bus_load import estimate_bus_load
-from swerve_icr_ros.spark.config import (CanBusConfig, SparkDriveConfig, SparkModule, TWO_PI)
+from swerve_icr_ros.spark.config import CanBusConfig, SparkDriveConfig, SparkModule
 from swerve_icr_ros.spark.health import (bus_status, device_problem, device_status,
                                          PlausibilityCheck)
 from swerve_icr_ros.spark.spark_max import SparkMaxBackend
@@ -219,15 +219,22 @@ class SparkDriveIO(DriveIO):
             p is None for _, p in self._problems(now))
         with self._supervisor.lock:
             configured = {i for i, s in self._states.items() if s.configured}
+        stopped = not (ready and self._supervisor.enabled)
         try:
             for index, (module, target) in enumerate(zip(self._modules, targets)):
-                sign = -1.0 if module.drive_inverted else 1.0
-                velocity = self._drive_setpoint(target.drive_velocity)
-                if not (ready and self._supervisor.enabled):
-                    velocity = 0.0
+                velocity, action = units.drive_setpoint(module, target.drive_velocity,
+                                                        self._speed_limit)
+                self._clamped += action == 'clamped'
+                self._non_finite += action == 'non-finite'
                 if module.drive_id in configured:
-                    self._backend.send_velocity(module.drive_id, sign * velocity)
-                setpoint = self._steer_setpoint(index, module, target.steer_angle, ready)
+                    self._backend.send_velocity(module.drive_id, 0.0 if stopped else velocity)
+                if ready and math.isfinite(target.steer_angle):
+                    self._steer_setpoints[index] = units.steer_setpoint(module,
+                                                                        target.steer_angle)
+                elif self._steer_setpoints[index] is None:  # nothing yet: hold where it is
+                    self._steer_setpoints[index] = units.held_steer(
+                        self._backend.feedback(module.steer_id).analog_position)
+                setpoint = self._steer_setpoints[index]
                 if setpoint is not None and module.steer_id in configured:
                     self._backend.send_position(module.steer_id, setpoint)
         except Exception as error:  # a bus that raises what no bus should
@@ -237,29 +244,6 @@ class SparkDriveIO(DriveIO):
             self._write_error = f'sending setpoints raised {type(error).__name__}: {error}'
             return
         self._write_error = None
-
-    def _drive_setpoint(self, velocity: float) -> float:
-        """Clamp to +-the speed limit; non-finite -> 0. Counts both."""
-        if not math.isfinite(velocity):
-            self._non_finite += 1
-            return 0.0
-        if abs(velocity) > self._speed_limit:
-            self._clamped += 1
-            return math.copysign(self._speed_limit, velocity)
-        return velocity
-
-    def _steer_setpoint(self, index: int, module: SparkModule, angle: float,
-                        ready: bool) -> Optional[float]:
-        """Sensor-frame setpoint in [0, 2 pi): the new angle, or the held one."""
-        if ready and math.isfinite(angle):
-            sign = -1.0 if module.steer_inverted else 1.0
-            self._steer_setpoints[index] = (sign * angle + module.steer_offset) % TWO_PI
-        elif self._steer_setpoints[index] is None:
-            # Nothing commanded yet: hold where the wheel is.
-            measured = self._backend.feedback(module.steer_id).analog_position
-            if math.isfinite(measured):
-                self._steer_setpoints[index] = measured % TWO_PI
-        return self._steer_setpoints[index]
 
     # -- read ----------------------------------------------------------------------------
 
@@ -288,39 +272,12 @@ class SparkDriveIO(DriveIO):
 
     def _measure(self, module: SparkModule, problems: dict, now: float) -> ModuleMeasurement:
         if problems[module.drive_id] is not None or problems[module.steer_id] is not None:
-            nan = math.nan
-            return ModuleMeasurement(nan, nan, nan, nan, nan, nan, connected=False)
-        limit = self._config.status_timeout
+            return units.DISCONNECTED
         drive = self._backend.feedback(module.drive_id)
-        steer = self._backend.feedback(module.steer_id)
-
-        def fresh(feedback, frame: str, value: float) -> float:
-            return value if feedback.age(frame, now) <= limit else math.nan
-
-        drive_sign = -1.0 if module.drive_inverted else 1.0
-        steer_sign = -1.0 if module.steer_inverted else 1.0
-        angle = steer_sign * (steer.analog_position - module.steer_offset)
-        return ModuleMeasurement(
-            steer_angle=fresh(steer, 'STATUS_3', wrap_angle(angle)),
-            steer_velocity=fresh(steer, 'STATUS_2', steer_sign * steer.primary_velocity),
-            drive_position=fresh(drive, 'STATUS_2',
-                                 drive_sign * self._drive_position(module, drive)),
-            drive_velocity=fresh(drive, 'STATUS_2', drive_sign * drive.primary_velocity),
-            drive_current=fresh(drive, 'STATUS_0', drive.current),
-            steer_current=fresh(steer, 'STATUS_0', steer.current))
-
-    def _drive_position(self, module: SparkModule, feedback) -> float:
-        """Drive encoder position, continuous across resets of the device (NaN meanwhile)."""
         with self._supervisor.lock:
-            state = self._states[module.drive_id]
-            if state.rebase:
-                if not state.configured or (feedback.seen.get('STATUS_2', -math.inf)
-                                            <= state.configured_at):
-                    return math.nan
-                if math.isfinite(state.last_position):
-                    state.position_offset = state.last_position - feedback.primary_position
-                state.rebase = False
-            return feedback.primary_position + state.position_offset
+            position = units.drive_position(drive, self._states[module.drive_id])
+        return units.module_measurement(module, drive, self._backend.feedback(module.steer_id),
+                                        position, self._config.status_timeout, now)
 
     def _device_status(self, device: Device, problem: Optional[str], now: float):
         with self._supervisor.lock:

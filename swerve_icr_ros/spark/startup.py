@@ -15,10 +15,11 @@ import time
 from typing import Callable, Dict
 
 from swerve_icr_ros.spark.backend import FirmwareVersion, MotorControllerBackend, SparkError
-from swerve_icr_ros.spark.config import (drive_configuration, DRIVE_STATUSES, MINIMUM_FIRMWARE,
-                                         SparkDriveConfig, steer_configuration,
-                                         STEER_STATUSES)
+from swerve_icr_ros.spark.config import SparkDriveConfig
 from swerve_icr_ros.spark.health import device_problem
+from swerve_icr_ros.spark.parameter_writes import (drive_configuration, DRIVE_STATUSES,
+                                                   MINIMUM_FIRMWARE, steer_configuration,
+                                                   STEER_STATUSES)
 from swerve_icr_ros.spark.supervision import Device, DeviceState
 
 
