@@ -25,21 +25,16 @@ import time
 
 import numpy as np
 
+from swerve_icr_ros.resources import config_file
+
 #: Console script -> module, for running from a source tree without installed scripts.
 MODULES = {'sim_hardware': 'swerve_icr_ros.nodes.sim_hardware_node',
            'controller': 'swerve_icr_ros.nodes.controller_node'}
 
 
 def default_config() -> Path:
-    """Return config/swerve.yaml from the package's share directory, else from the repo."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        path = Path(get_package_share_directory('swerve_icr_ros')) / 'config' / 'swerve.yaml'
-        if path.exists():
-            return path
-    except (ImportError, KeyError, LookupError, ValueError, OSError):
-        pass
-    return Path(__file__).resolve().parents[1] / 'config' / 'swerve.yaml'
+    """Return the installed config/swerve.yaml (share directory, prefix or source tree)."""
+    return config_file('swerve.yaml')
 
 
 def executable(name: str) -> list:
