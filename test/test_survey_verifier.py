@@ -133,3 +133,28 @@ def test_a_turn_on_the_spot_sweeps_nothing_and_wheels_on_clean_floor_are_fine():
     assert report.coverage == 0.0 and report.violations == [] and report.swept_time == 0.0
     with pytest.raises(ValueError, match='increasing'):
         verify(t[::-1], poses, (0.0, -0.3, 1.0, 0.3))
+
+
+def test_a_triangle_area_counts_only_its_own_floor():
+    """
+    Triangle (0, 0), (1, 0), (0, 1): the lane sweeps y <= 0.5, leaving its top corner.
+
+    The unswept corner is the triangle (0, 0.5), (0.5, 0.5), (0, 1), 0.125 m^2 of 0.5.
+    Back at base_link x = 0.6 the robot steps +y by 0.35 m: rear_left (x = 0.4) enters the
+    corner once the step reaches 0.2925 m; front_left (x = 0.8) is then outside the
+    triangle (x + y > 1) though inside its bounding box, so it is no violation.
+    """
+    t, poses = straight([(-0.45, 0.0), (1.1, 0.0), (0.6, 0.0), (0.6, 0.35)], [V, 0.1, 0.1])
+    triangle = [0.0, 0.0, 1.0, 0.0, 0.0, 1.0]
+    report = verify(t, poses, triangle)
+    assert report.area_size == pytest.approx(0.5)
+    assert report.uncovered_area == pytest.approx(0.125, abs=0.003)
+    assert report.coverage == pytest.approx(0.75, abs=0.006)
+    assert report.uncovered_box == pytest.approx((0.0, 0.5, 0.5, 1.0), abs=0.006)
+    assert [v.wheel for v in report.violations] == ['rear_left']
+    violation = report.violations[0]
+    assert violation.t_start == pytest.approx(1.55 / V + 0.5 / 0.1 + 0.2925 / 0.1, abs=0.01)
+    assert violation.y == pytest.approx(0.5025, abs=1e-6)
+    # The same run over the triangle's vertices in clockwise order, as a (k, 2) array.
+    clockwise = verify(t, poses, np.array(triangle).reshape(-1, 2)[::-1])
+    assert clockwise.coverage == report.coverage

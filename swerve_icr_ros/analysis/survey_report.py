@@ -18,7 +18,8 @@ import matplotlib.patches as patches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from swerve_icr_ros.survey.verifier import sensor_speeds, SurveyReport  # noqa: E402
+from swerve_icr_ros.survey.verifier import (  # noqa: E402
+    area_vertices, sensor_speeds, SurveyReport)
 
 WHEEL_COLOURS = ('tab:orange', 'tab:green', 'tab:purple', 'tab:brown', 'tab:pink',
                  'tab:olive', 'tab:cyan', 'tab:grey')
@@ -29,8 +30,7 @@ SWEPT_COLOURS = ListedColormap(matplotlib.colormaps['Blues'](np.linspace(0.2, 0.
 
 def efficiency(report: SurveyReport, sensor_width: float) -> float:
     """Return area / (sensor width x survey speed) / total time of the run."""
-    x0, y0, x1, y1 = report.area
-    ideal = (x1 - x0) * (y1 - y0) / (sensor_width * report.survey_speed)
+    ideal = report.area_size / (sensor_width * report.survey_speed)
     return ideal / report.total_time if report.total_time > 0 else float('nan')
 
 
@@ -49,22 +49,25 @@ def _outline(pose, box) -> np.ndarray:
 def coverage_figure(path: Path, poses: np.ndarray, report: SurveyReport, footprint,
                     wheel_points, wheel_names: Sequence[str]) -> None:
     """Write the map: swept floor by time, unswept cells, wheel tracks, violations."""
-    x0, y0, x1, y1 = report.area
+    vertices = area_vertices(report.area)
+    hx, hy = report.cell_size
     fig, ax = plt.subplots(figsize=(10, 6))
-    extent = (x0, x1, y0, y1)
-    swept = np.where(np.isfinite(report.first_swept), report.first_swept, np.nan)
+    extent = (report.x_centres[0] - hx / 2, report.x_centres[-1] + hx / 2,
+              report.y_centres[0] - hy / 2, report.y_centres[-1] + hy / 2)
+    swept_inside = np.isfinite(report.first_swept) & report.inside
+    swept = np.where(swept_inside, report.first_swept, np.nan)
     image = ax.imshow(swept, origin='lower', extent=extent, cmap=SWEPT_COLOURS, alpha=0.7,
                       interpolation='nearest')
     fig.colorbar(image, ax=ax, orientation='horizontal', shrink=0.6, pad=0.12,
                  label='swept at survey speed: time (s)')
-    holes = np.where(np.isfinite(report.first_swept), np.nan, 1.0)
+    holes = np.where(report.inside & ~swept_inside, 1.0, np.nan)
     ax.imshow(holes, origin='lower', extent=extent, cmap=ListedColormap(['gold']),
               interpolation='nearest')
     bad = np.where(report.violated, 1.0, np.nan)
     ax.imshow(bad, origin='lower', extent=extent, cmap=ListedColormap(['red']),
               interpolation='nearest')
-    ax.add_patch(patches.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=2,
-                                   color='black', label='area'))
+    ax.add_patch(patches.Polygon(vertices, closed=True, fill=False, lw=2, color='black',
+                                 label='area'))
     ax.plot(poses[:, 0], poses[:, 1], color='grey', lw=0.8, ls='--', label='base_link')
     for i, (point, name) in enumerate(zip(wheel_points, wheel_names)):
         track = _body_to_odom(poses, point)
@@ -120,7 +123,7 @@ def speed_figure(path: Path, times, poses, report: SurveyReport, footprint,
 def _markdown(summary: dict, report: SurveyReport) -> str:
     speed = report.speed
     lines = ['# Survey report', '', '| quantity | value |', '|---|---|',
-             f'| area | {summary["area_m2"]:.3f} m² {list(report.area)} |',
+             f'| area | {summary["area_m2"]:.3f} m², {list(report.area)} |',
              f'| coverage at survey speed | {100 * report.coverage:.3f} % |',
              f'| unswept area | {report.uncovered_area:.5f} m² |',
              f'| wheel violations | {len(report.violations)} '
@@ -159,8 +162,7 @@ def write_survey_report(output, times, poses, report: SurveyReport, footprint,
     output.mkdir(parents=True, exist_ok=True)
     poses = np.asarray(poses, float)
     summary = report.to_dict()
-    x0, y0, x1, y1 = report.area
-    summary.update(area_m2=(x1 - x0) * (y1 - y0), sensor_width=float(sensor_width),
+    summary.update(area_m2=report.area_size, sensor_width=float(sensor_width),
                    efficiency=efficiency(report, sensor_width))
     if plan is not None:
         summary.update(estimated_time=plan.estimated_time, lane_count=plan.lane_count,

@@ -15,6 +15,8 @@ every wheel rolls inside the strip it has just swept, with room for tracking err
 from dataclasses import dataclass
 import math
 
+import numpy as np
+
 from swerve_icr_ros.core.parameters import check_ranges, parameter
 from swerve_icr_ros.core.se2 import Pose2D
 
@@ -28,12 +30,14 @@ class SurveyConfig:
     What to survey and how: every field is a parameter of the ``survey`` section.
 
     Rectangles are [x_min, y_min, x_max, y_max]: the area in the odometry frame, the sensor
-    footprint in base_link. Floor outside the area is taken as clean.
+    footprint in base_link. The area may instead be a convex polygon, its vertices flat as
+    [x1, y1, x2, y2, x3, y3, ...] (three or more, either turning sense). Floor outside the
+    area is taken as clean.
     """
 
-    area: tuple = parameter([1.0, -1.0, 3.0, 1.0], 'floor area to survey, [x_min, y_min, '
-                            'x_max, y_max] in the odometry frame', unit='m',
-                            low=-1e4, high=1e4)
+    area: tuple = parameter([1.0, -1.0, 3.0, 1.0], 'floor area to survey in the odometry '
+                            'frame: [x_min, y_min, x_max, y_max], or a convex polygon '
+                            '[x1, y1, x2, y2, x3, y3, ...]', unit='m', low=-1e4, high=1e4)
     footprint: tuple = parameter([0.6, -0.6, 0.7, 0.6], 'sensor footprint, [x_min, y_min, '
                                  'x_max, y_max] in base_link', unit='m', low=-10.0, high=10.0)
     wheel_contact_width: float = parameter(0.04, 'diameter of the disc that holds a wheel '
@@ -63,11 +67,18 @@ class SurveyConfig:
     def __post_init__(self):
         """Check ranges and shapes, naming the parameter."""
         check_ranges(self)
-        for name in ('area', 'footprint'):
-            box = getattr(self, name)
-            if len(box) != 4 or not (box[0] < box[2] and box[1] < box[3]):
-                raise ValueError(f'parameter {name} must be [x_min, y_min, x_max, y_max] '
-                                 f'with x_min < x_max and y_min < y_max, got {list(box)}')
+        box = self.footprint
+        if len(box) != 4 or not (box[0] < box[2] and box[1] < box[3]):
+            raise ValueError(f'parameter footprint must be [x_min, y_min, x_max, y_max] '
+                             f'with x_min < x_max and y_min < y_max, got {list(box)}')
+        if len(self.area) == 4:
+            if not (self.area[0] < self.area[2] and self.area[1] < self.area[3]):
+                raise ValueError(f'parameter area must be [x_min, y_min, x_max, y_max] with '
+                                 f'x_min < x_max and y_min < y_max, got {list(self.area)}')
+        else:
+            convex_polygon_problem = _polygon_problem(self.area)
+            if convex_polygon_problem:
+                raise ValueError(f'parameter area {list(self.area)}: {convex_polygon_problem}')
         if len(self.start_pose) != 3:
             raise ValueError(f'parameter start_pose must be [x, y, yaw], got '
                              f'{list(self.start_pose)}')
@@ -76,6 +87,47 @@ class SurveyConfig:
                              f'{self.start_pose[2]}')
 
     @property
+    def polygon(self) -> np.ndarray:
+        """Return the area's vertices, (k, 2), counter-clockwise (a rectangle has four)."""
+        return area_polygon(self.area)
+
+    @property
     def start(self) -> Pose2D:
         """Return the start pose."""
         return Pose2D(*(float(v) for v in self.start_pose))
+
+
+def area_polygon(area) -> np.ndarray:
+    """
+    Return the vertices (k, 2), counter-clockwise, of an ``area`` parameter value.
+
+    Four numbers are a rectangle [x_min, y_min, x_max, y_max]; six or more are vertices.
+    """
+    values = np.asarray(area, float)
+    if len(values) == 4:
+        x0, y0, x1, y1 = values
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    points = values.reshape(-1, 2)
+    return points if _twice_signed_area(points) > 0 else points[::-1].copy()
+
+
+def _twice_signed_area(points: np.ndarray) -> float:
+    """Return twice the signed area (shoelace): > 0 for counter-clockwise vertices."""
+    x, y = points[:, 0], points[:, 1]
+    return float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _polygon_problem(area):
+    """Return why flat vertices are not a convex polygon, or None."""
+    if len(area) % 2 or len(area) < 6:
+        return 'need [x_min, y_min, x_max, y_max] or three or more x, y vertices'
+    points = np.asarray(area, float).reshape(-1, 2)
+    if abs(_twice_signed_area(points)) < 1e-9:
+        return 'the polygon has no area'
+    edges = np.roll(points, -1, axis=0) - points
+    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    if np.any(np.hypot(edges[:, 0], edges[:, 1]) < 1e-9):
+        return 'two vertices coincide'
+    if not (np.all(turns >= -1e-12) or np.all(turns <= 1e-12)):
+        return 'the polygon is not convex'
+    return None

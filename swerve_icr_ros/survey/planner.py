@@ -28,7 +28,7 @@ import numpy as np
 
 from swerve_icr_ros.core.kinematics import SwerveGeometry
 from swerve_icr_ros.core.se2 import Pose2D, rotation, wrap_angle
-from swerve_icr_ros.survey.config import SurveyConfig
+from swerve_icr_ros.survey.config import area_polygon, SurveyConfig
 from swerve_icr_ros.survey.transit import leg_is_clear, route_outside, SurveyPlanError
 
 __all__ = ['plan_survey', 'Segment', 'SurveyPlan', 'SurveyPlanError', 'piece_time']
@@ -88,9 +88,9 @@ class SurveyPlan:
 
     @property
     def area_size(self) -> float:
-        """Return the surveyed area (m^2)."""
-        x0, y0, x1, y1 = self.area
-        return (x1 - x0) * (y1 - y0)
+        """Return the surveyed area (m^2), by the shoelace formula."""
+        x, y = area_polygon(self.area).T
+        return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
 
     @property
     def efficiency(self) -> float:
@@ -136,6 +136,20 @@ def lane_offsets(low: float, high: float, l_min: float, l_max: float, overlap: f
     return [low - overlap - l_min + k * pitch for k in range(count)], pitch
 
 
+def band_extent(u: np.ndarray, v: np.ndarray, low: float, high: float):
+    """
+    Return (min, max) of u over a convex polygon (vertices u, v) cut to low <= v <= high.
+
+    The extremes lie at vertices inside the band or where edges cross its two lines.
+    """
+    values = list(u[(v >= low) & (v <= high)])
+    for (ua, va), (ub, vb) in zip(zip(u, v), zip(np.roll(u, -1), np.roll(v, -1))):
+        for level in (low, high):
+            if (va - level) * (vb - level) < 0.0:
+                values.append(ua + (level - va) / (vb - va) * (ub - ua))
+    return (min(values), max(values)) if values else None
+
+
 def _comb(config: SurveyConfig, positions, lane_angle: float, drive_angle: float,
           reverse: bool, acceleration: float):
     """Return the comb plan for one lane direction (odom) and driving direction (base_link)."""
@@ -147,15 +161,18 @@ def _comb(config: SurveyConfig, positions, lane_angle: float, drive_angle: float
     f_min, l_min, f_max, l_max = box
     e_u = np.array([math.cos(lane_angle), math.sin(lane_angle)])
     e_v = np.array([-e_u[1], e_u[0]])
-    corners = np.array([[config.area[0], config.area[1]], [config.area[2], config.area[3]]])
-    u0, u1 = sorted(corners @ e_u)
-    v0, v1 = sorted(corners @ e_v)
+    polygon = config.polygon
+    u, v = polygon @ e_u, polygon @ e_v
     brake = config.survey_speed ** 2 / (2.0 * acceleration)
-    u_start = u0 - f_max - config.lane_overlap - brake
-    u_end = u1 - f_min + config.lane_overlap + brake
-    offsets, pitch = lane_offsets(v0, v1, l_min, l_max, config.lane_overlap)
+    run = config.lane_overlap + brake
+    offsets, pitch = lane_offsets(float(v.min()), float(v.max()), l_min, l_max,
+                                  config.lane_overlap)
     if reverse:
         offsets = offsets[::-1]
+    # Per lane: from the sensor wholly before the area's part in its strip to wholly past.
+    extents = [band_extent(u, v, k + l_min, k + l_max) for k in offsets]
+    starts = [low - f_max - run for low, _ in extents]
+    ends = [high - f_min + run for _, high in extents]
     heading = float(wrap_angle(lane_angle - drive_angle))
 
     def pose(u, v):
@@ -163,18 +180,22 @@ def _comb(config: SurveyConfig, positions, lane_angle: float, drive_angle: float
         return Pose2D(float(x), float(y), heading)
 
     segments = []
-    approach = route_outside(config.area, config.start, pose(u_start, offsets[0]),
-                             positions, radius, margin)
+    approach = route_outside(polygon, config.start, pose(starts[0], offsets[0]),
+                             positions, radius, margin, tuple(e_u))
     if len(approach) > 1:
         segments.append(Segment(tuple(approach), config.transit_speed, TRANSIT, 'approach'))
-    for k, v in enumerate(offsets):
-        segments.append(Segment((pose(u_start, v), pose(u_end, v)), config.survey_speed,
-                                SURVEY, f'lane {k + 1}'))
-        back = [pose(u_end, v), pose(u_start, v)]
+    for k, lateral in enumerate(offsets):
+        segments.append(Segment((pose(starts[k], lateral), pose(ends[k], lateral)),
+                                config.survey_speed, SURVEY, f'lane {k + 1}'))
+        back = [(ends[k], lateral), (starts[k], lateral)]
         if k + 1 < len(offsets):
-            back.append(pose(u_start, offsets[k + 1]))
-            if not leg_is_clear(config.area, back[1], back[2], positions, radius):
-                raise SurveyPlanError('a sideways step between lanes would touch the area')
+            # Step sideways where both lanes start off the area: the nearer start line.
+            step = min(starts[k], starts[k + 1])
+            back += [(step, lateral), (step, offsets[k + 1]), (starts[k + 1], offsets[k + 1])]
+        back = [pose(*p) for i, p in enumerate(back) if i == 0 or math.dist(p, back[i - 1]) > 1e-9]
+        if not all(leg_is_clear(polygon, a, b, positions, radius + margin)
+                   for a, b in zip(back[1:], back[2:])):
+            raise SurveyPlanError('a sideways step between lanes would touch the area')
         segments.append(Segment(tuple(back), config.transit_speed, TRANSIT, f'return {k + 1}'))
     total = sum(s.duration(acceleration, config.arrival_time) for s in segments)
     return SurveyPlan(tuple(segments), heading, tuple(float(v) for v in e_u), len(offsets),
@@ -187,7 +208,8 @@ def plan_survey(config: SurveyConfig, geometry: SwerveGeometry,
     """
     Return the fastest safe comb plan over lane directions, driving directions and order.
 
-    Lanes run along odom +-x or +-y; the driving direction is base_link +-x or +-y, the
+    Lanes run along odom +-x or +-y or along any edge of the area or across it; the
+    driving direction is base_link +-x or +-y, the
     one the footprint is ahead of; the ground acceleration is r * max_wheel_acceleration.
     Raise :class:`SurveyPlanError` naming the reason when no combination is safe.
     """
@@ -196,8 +218,11 @@ def plan_survey(config: SurveyConfig, geometry: SwerveGeometry,
         raise SurveyPlanError(f'transit_speed {config.transit_speed} m/s is above the '
                               f'top ground speed of the wheels, {geometry.max_ground_speed} m/s')
     plans, reasons = [], []
+    edges = np.diff(np.vstack([config.polygon, config.polygon[:1]]), axis=0)
+    lane_angles = sorted({round(float(wrap_angle(a + q)), 12) for a in
+                          [0.0, *np.arctan2(edges[:, 1], edges[:, 0])] for q in DRIVE_ANGLES})
     for drive_angle, name in zip(DRIVE_ANGLES, ('+x', '+y', '-x', '-y')):
-        for lane_angle in DRIVE_ANGLES:
+        for lane_angle in lane_angles:
             for reverse in (False, True):
                 try:
                     plans.append(_comb(config, geometry.positions, lane_angle, drive_angle,

@@ -3,14 +3,13 @@ Moves over clean floor before the survey: the wheel-clearance check and the ring
 
 Only wheels matter here (the sensor may pass over anything). A wheel is a disc of radius
 c around its module's contact point; it is clear of the area when its centre is farther
-than c from the area rectangle. The *ring* is the area grown by R = max_i |p_i| + c +
-margin on every side: with base_link on or outside the ring, no wheel reaches the area at
-any heading, so the robot may turn there. Routes run start -> ring -> along the ring ->
-the first lane's start, and every leg is checked by sampling.
+than c from the area (a convex polygon). The *ring* is the area's bounding box grown by
+R = max_i |p_i| + c + margin on every side: with base_link on or outside the ring, no
+wheel reaches the area at any heading, so the robot may turn there. Routes run start ->
+ring -> along the ring -> the first lane's start, and every leg is checked by sampling.
 """
 
 import math
-from typing import Sequence
 
 import numpy as np
 
@@ -21,12 +20,22 @@ class SurveyPlanError(ValueError):
     """No safe survey plan exists for this input; the message names the reason."""
 
 
-def distance_to_box(box: Sequence[float], points: np.ndarray) -> np.ndarray:
-    """Return the Euclidean distance from each (x, y) row of ``points`` to ``box`` (0 inside)."""
-    x0, y0, x1, y1 = box
-    dx = np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1), 0.0)
-    dy = np.maximum(np.maximum(y0 - points[:, 1], points[:, 1] - y1), 0.0)
-    return np.hypot(dx, dy)
+def distance_to_polygon(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """
+    Return the distance from each (x, y) row of ``points`` to a convex polygon (0 inside).
+
+    ``polygon`` (k, 2) counter-clockwise. Inside means left of (or on) every edge; outside,
+    the distance is the least distance to an edge segment.
+    """
+    a = polygon[None, :, :]
+    edge = np.roll(polygon, -1, axis=0)[None, :, :] - a
+    rel = points[:, None, :] - a
+    cross = edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]
+    inside = np.all(cross >= 0.0, axis=1)
+    along = np.clip(np.sum(rel * edge, axis=2) / np.sum(edge * edge, axis=2), 0.0, 1.0)
+    gap = rel - along[..., None] * edge
+    distance = np.min(np.hypot(gap[..., 0], gap[..., 1]), axis=1)
+    return np.where(inside, 0.0, distance)
 
 
 def leg_poses(start: Pose2D, end: Pose2D, step: float, reach: float,
@@ -53,10 +62,10 @@ def wheel_points(poses: np.ndarray, wheels: np.ndarray) -> np.ndarray:
     return np.column_stack([x.ravel(), y.ravel()])
 
 
-def leg_is_clear(area, start: Pose2D, end: Pose2D, wheels: np.ndarray, radius: float,
+def leg_is_clear(polygon, start: Pose2D, end: Pose2D, wheels: np.ndarray, radius: float,
                  step: float = 0.002) -> bool:
     """
-    Return True when no wheel disc touches ``area`` anywhere along the leg.
+    Return True when no wheel disc touches the area ``polygon`` anywhere along the leg.
 
     A half turn has no short way: both ways round must be clear, since a path follower
     may take either.
@@ -64,14 +73,14 @@ def leg_is_clear(area, start: Pose2D, end: Pose2D, wheels: np.ndarray, radius: f
     reach = float(np.max(np.hypot(wheels[:, 0], wheels[:, 1])))
     turn = float(wrap_angle(end.theta - start.theta))
     turns = (math.pi, -math.pi) if abs(turn) > math.pi - 1e-6 else (turn,)
-    return all(np.all(distance_to_box(area, wheel_points(
+    return all(np.all(distance_to_polygon(polygon, wheel_points(
         leg_poses(start, end, step, reach, t), wheels)) > radius) for t in turns)
 
 
-def pose_wheels_clear(area, pose: Pose2D, wheels: np.ndarray, radius: float) -> np.ndarray:
+def pose_wheels_clear(polygon, pose: Pose2D, wheels: np.ndarray, radius: float) -> np.ndarray:
     """Return, per wheel, whether its disc at ``pose`` is clear of the area."""
     points = np.array([pose.x, pose.y]) + wheels @ rotation(pose.theta).T
-    return distance_to_box(area, points) > radius
+    return distance_to_polygon(polygon, points) > radius
 
 
 def _ring_corners(ring) -> list:
@@ -146,28 +155,49 @@ def _dedupe(points: list) -> list:
     return kept
 
 
-def route_outside(area, start: Pose2D, goal: Pose2D, wheels: np.ndarray, radius: float,
-                  margin: float) -> list:
+def ring_exit(ring, point, direction) -> tuple:
+    """Return where the ray from ``point`` along ``direction`` leaves the ring's box."""
+    x, y = point
+    if not (ring[0] < x < ring[2] and ring[1] < y < ring[3]):
+        return (x, y)
+    steps = []
+    for p, d, (lo, hi) in ((x, direction[0], (ring[0], ring[2])),
+                           (y, direction[1], (ring[1], ring[3]))):
+        if abs(d) > 1e-12:
+            steps.append(((hi if d > 0 else lo) - p) / d)
+    t = min(steps)
+    return (x + t * direction[0], y + t * direction[1])
+
+
+def route_outside(polygon, start: Pose2D, goal: Pose2D, wheels: np.ndarray, radius: float,
+                  margin: float, lane_direction=None) -> list:
     """
     Return the shortest clear route of poses from ``start`` to ``goal`` over clean floor.
 
     Candidates: the straight leg, and both ways round the ring (turning only on or outside
-    it). Raise :class:`SurveyPlanError` when the start puts a wheel on the area or no
-    candidate keeps every wheel off it.
+    it) to the ring point closest to the goal, or (with ``lane_direction``) to where the
+    lane's line, followed back from the goal, leaves the ring; every wheel keeps
+    ``margin`` beyond its contact radius from the area. Raise :class:`SurveyPlanError`
+    when the start puts a wheel on the area or no candidate keeps every wheel off it.
     """
-    clear = pose_wheels_clear(area, start, wheels, radius)
+    clear = pose_wheels_clear(polygon, start, wheels, radius)
     if not np.all(clear):
         raise SurveyPlanError(f'the start pose ({start.x:.3f}, {start.y:.3f}, '
                               f'{start.theta:.3f}) puts wheel {int(np.argmin(clear))} on '
                               f'the area: start on clean floor outside it')
     reach = float(np.max(np.hypot(wheels[:, 0], wheels[:, 1])))
     grow = reach + radius + margin
-    ring = (area[0] - grow, area[1] - grow, area[2] + grow, area[3] + grow)
+    low, high = polygon.min(axis=0) - grow, polygon.max(axis=0) + grow
+    ring = (low[0], low[1], high[0], high[1])
     xy_start, xy_goal = (start.x, start.y), (goal.x, goal.y)
     inside = ring[0] < start.x < ring[2] and ring[1] < start.y < ring[3]
     candidates = [[start, goal]]
-    for walk in ring_walks(ring, closest_on_ring(ring, xy_start),
-                           closest_on_ring(ring, xy_goal)):
+    entries = [closest_on_ring(ring, xy_goal)]
+    if lane_direction is not None:
+        entries.append(ring_exit(ring, xy_goal, (-lane_direction[0], -lane_direction[1])))
+    walks = [w for entry in entries
+             for w in ring_walks(ring, closest_on_ring(ring, xy_start), entry)]
+    for walk in walks:
         points = _dedupe([xy_start] + walk)
         if math.dist(points[-1], xy_goal) < 1e-9:
             points = points[:-1]
@@ -184,8 +214,9 @@ def route_outside(area, start: Pose2D, goal: Pose2D, wheels: np.ndarray, radius:
                for a, b in zip(poses, poses[1:])):
             continue  # a turn on the spot: not a path to follow
         length = sum(math.hypot(b.x - a.x, b.y - a.y) for a, b in zip(poses, poses[1:]))
-        if length < best_length and all(leg_is_clear(area, a, b, wheels, radius)
-                                        for a, b in zip(poses, poses[1:])):
+        if length < best_length and all(
+                leg_is_clear(polygon, a, b, wheels, radius + margin)
+                for a, b in zip(poses, poses[1:])):
             best, best_length = poses, length
     if best is None:
         raise SurveyPlanError(f'no route from the start pose ({start.x:.3f}, {start.y:.3f}, '

@@ -1,17 +1,18 @@
 """
 Check a recorded survey run: coverage at survey speed and wheels on unswept floor.
 
-Independent of the planner (it shares no code with it): it takes any
-recording of base_link poses with time stamps, from a simulation or a real robot.
+Independent of the planner (it shares no code with it): it takes any recording of
+base_link poses with time stamps, from a simulation or a real robot.
 
-The area is a raster of cells of about ``cell_size``; a cell is *swept* at the first time
-its centre lies inside the footprint rectangle while the sensor centre moves at survey
-speed within +-``speed_tolerance``. Between two recorded poses the pose is interpolated
-linearly (heading unwrapped) in steps that move no footprint or wheel point more than half
-a cell, so a 2 in/s run recorded at 100 Hz (0.5 mm a step) is exact to a cell. A wheel
-contact is the disc of diameter ``contact_width`` around its point (and always the cell
-under the point); a *violation* is a contact cell of the area not swept strictly earlier.
-The sensor speed is |C(t + w/2) - C(t - w/2)| / w of the footprint centre C over
+The area (a rectangle or a convex polygon) is a raster of cells of about ``cell_size``
+over its bounding box; the cells whose centres lie inside it count. A cell is *swept* at
+the first time its centre lies inside the footprint rectangle while the sensor centre
+moves at survey speed within +-``speed_tolerance``. Between two recorded poses the pose
+is interpolated linearly (heading unwrapped) in steps that move no footprint or wheel
+point more than half a cell, so a 2 in/s run recorded at 100 Hz (0.5 mm a step) is exact
+to a cell. A wheel contact is the disc of diameter ``contact_width`` around its point
+(and always the cell under the point); a *violation* is a contact cell of the area not
+swept strictly earlier. The sensor speed is |C(t + w/2) - C(t - w/2)| / w of the footprint centre C over
 ``speed_window`` w around each recorded interval (its caveat: stops blur over w / 2).
 """
 
@@ -39,6 +40,7 @@ class SurveyReport:
     """What the run achieved; the rasters are kept for figures but left out of to_dict()."""
 
     area: tuple
+    area_size: float
     cell_size: tuple
     coverage: float
     uncovered_area: float
@@ -52,19 +54,45 @@ class SurveyReport:
     speed_tolerance: float
     first_swept: np.ndarray = field(repr=False)
     violated: np.ndarray = field(repr=False)
+    inside: np.ndarray = field(repr=False)
     x_centres: np.ndarray = field(repr=False)
     y_centres: np.ndarray = field(repr=False)
 
     def to_dict(self) -> dict:
         """Return the report as plain JSON-ready values (no rasters)."""
         out = {k: v for k, v in asdict(self).items()
-               if k not in ('first_swept', 'violated', 'x_centres', 'y_centres')}
+               if k not in ('first_swept', 'violated', 'inside', 'x_centres', 'y_centres')}
         out['violation_count'] = len(self.violations)
         return out
 
 
-def _grid(area, cell_size: float) -> tuple:
-    x0, y0, x1, y1 = area
+def area_vertices(area) -> np.ndarray:
+    """
+    Return the counter-clockwise vertices (k, 2) of an area given as a rectangle or polygon.
+
+    Four numbers are [x_min, y_min, x_max, y_max]; otherwise flat or (k, 2) vertices.
+    """
+    values = np.asarray(area, float)
+    if values.shape == (4,):
+        x0, y0, x1, y1 = values
+        values = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    points = values.reshape(-1, 2)
+    twice_area = np.dot(points[:, 0], np.roll(points[:, 1], -1)) - np.dot(
+        np.roll(points[:, 0], -1), points[:, 1])
+    return points if twice_area > 0 else points[::-1].copy()
+
+
+def _inside(vertices: np.ndarray, xc: np.ndarray, yc: np.ndarray) -> np.ndarray:
+    """Return (ny, nx): cell centres left of or on every edge of the convex polygon."""
+    gx, gy = np.meshgrid(xc, yc)
+    inside = np.ones(gx.shape, bool)
+    for (ax, ay), (bx, by) in zip(vertices, np.roll(vertices, -1, axis=0)):
+        inside &= (bx - ax) * (gy - ay) - (by - ay) * (gx - ax) >= -1e-12
+    return inside
+
+
+def _grid(box, cell_size: float) -> tuple:
+    x0, y0, x1, y1 = box
     nx, ny = (max(1, int(math.ceil((b - a) / cell_size - 1e-9))) for a, b in ((x0, x1), (y0, y1)))
     hx, hy = (x1 - x0) / nx, (y1 - y0) / ny
     return nx, ny, hx, hy, x0 + (np.arange(nx) + 0.5) * hx, y0 + (np.arange(ny) + 0.5) * hy
@@ -188,7 +216,8 @@ def verify_survey(times: Sequence[float], poses: np.ndarray, footprint: Sequence
     Return the coverage, wheel violations, speed statistics and time of a recorded run.
 
     ``times`` (N,) s, increasing; ``poses`` (N, 3) base_link x, y, yaw in the area's frame;
-    ``footprint`` and ``area`` [x_min, y_min, x_max, y_max] in base_link and in that frame;
+    ``footprint`` [x_min, y_min, x_max, y_max] in base_link; ``area`` in the poses' frame,
+    [x_min, y_min, x_max, y_max] or convex polygon vertices (flat or (k, 2));
     ``wheel_points`` (n, 2) contact points in base_link.
     """
     t, pose = np.asarray(times, float), np.array(poses, float)
@@ -197,7 +226,11 @@ def verify_survey(times: Sequence[float], poses: np.ndarray, footprint: Sequence
     if len(t) < 2 or pose.shape != (len(t), 3) or np.any(np.diff(t) <= 0):
         raise ValueError('need two or more poses (N, 3) with increasing times')
     pose[:, 2] = np.unwrap(pose[:, 2])
-    nx, ny, hx, hy, xc, yc = _grid(area, cell_size)
+    vertices = area_vertices(area)
+    (x0, y0), (x1, y1) = vertices.min(axis=0), vertices.max(axis=0)
+    nx, ny, hx, hy, xc, yc = _grid((x0, y0, x1, y1), cell_size)
+    inside = _inside(vertices, xc, yc)
+    flat_inside = inside.ravel()
     radius = 0.5 * contact_width
     box = np.asarray(footprint, float)
     speeds = sensor_speeds(t, pose, box, speed_window)
@@ -215,8 +248,8 @@ def verify_survey(times: Sequence[float], poses: np.ndarray, footprint: Sequence
     for w, (wx, wy) in enumerate(wheels):
         points = np.column_stack([dense_pose[:, 0] + c * wx - s * wy,
                                   dense_pose[:, 1] + s * wx + c * wy])
-        sample, cell = _wheel_contacts(points, radius, area[0], area[1], hx, hy, nx, ny)
-        bad = ~(flat_first[cell] < dense_t[sample])
+        sample, cell = _wheel_contacts(points, radius, x0, y0, hx, hy, nx, ny)
+        bad = flat_inside[cell] & ~(flat_first[cell] < dense_t[sample])
         sample, cell = sample[bad], cell[bad]
         violated[cell] = True
         if len(sample) == 0:
@@ -229,16 +262,19 @@ def verify_survey(times: Sequence[float], poses: np.ndarray, footprint: Sequence
                 float(xc[cell[k] % nx]), float(yc[cell[k] // nx]),
                 int(len(np.unique(cell[group])))))
     violations.sort(key=lambda v: v.t_start)
-    uncovered = ~np.isfinite(first)
+    uncovered = ~np.isfinite(first) & inside
     box_out = None
     if np.any(uncovered):
         rows, cols = np.nonzero(uncovered)
         box_out = (float(xc[cols.min()] - 0.5 * hx), float(yc[rows.min()] - 0.5 * hy),
                    float(xc[cols.max()] + 0.5 * hx), float(yc[rows.max()] + 0.5 * hy))
     durations = np.diff(t)
+    x, y = vertices.T
     return SurveyReport(
-        tuple(float(v) for v in area), (hx, hy), float(1.0 - uncovered.mean()),
+        tuple(float(v) for v in np.ravel(area)),
+        0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))), (hx, hy),
+        float(1.0 - uncovered.sum() / max(1, inside.sum())),
         float(uncovered.sum() * hx * hy), box_out, violations,
         float(violated.sum() * hx * hy), float(t[-1] - t[0]), float(durations[at_speed].sum()),
         _speed_stats(speeds, durations, survey_speed, speed_tolerance), float(survey_speed),
-        float(speed_tolerance), first, violated.reshape(ny, nx), xc, yc)
+        float(speed_tolerance), first, violated.reshape(ny, nx), inside, xc, yc)
