@@ -12,8 +12,9 @@ is interpolated linearly (heading unwrapped) in steps that move no footprint or 
 point more than half a cell, so a 2 in/s run recorded at 100 Hz (0.5 mm a step) is exact
 to a cell. A wheel contact is the disc of diameter ``contact_width`` around its point
 (and always the cell under the point); a *violation* is a contact cell of the area not
-swept strictly earlier. The sensor speed is |C(t + w/2) - C(t - w/2)| / w of the footprint centre C over
-``speed_window`` w around each recorded interval (its caveat: stops blur over w / 2).
+swept strictly earlier. The sensor speed is |C(t + w/2) - C(t - w/2)| / w of the
+footprint centre C over ``speed_window`` w around each recorded interval (its caveat:
+stops blur over w / 2).
 """
 
 from dataclasses import asdict, dataclass, field
