@@ -4,7 +4,9 @@ REV SPARK MAX (firmware 25+) on a python-can bus: the :class:`MotorControllerBac
 Threads: python-can's :class:`can.Notifier` calls :meth:`SparkMaxBackend.on_message` from its
 own thread; every shared structure is guarded by one lock, and feedback is handed out as
 immutable snapshots. Sends go one at a time (the heartbeat thread and the control loop both
-send; python-can buses are not promised to be thread-safe).
+send; python-can buses are not promised to be thread-safe). The locks are re-entrant, so a
+signal handler that calls ``SparkDriveIO.close()`` while the main thread is inside a send
+cannot deadlock on them.
 """
 
 from dataclasses import replace
@@ -91,8 +93,8 @@ class SparkMaxBackend(MotorControllerBackend):
         self._response_timeout = response_timeout
         self._attempts = attempts
         self._send_timeout = send_timeout
-        self._lock = threading.Lock()
-        self._send_lock = threading.Lock()
+        self._lock = threading.RLock()
+        self._send_lock = threading.RLock()
         self._feedback = {d: DeviceFeedback(device=d) for d in self._devices}
         self._waiting: Dict[tuple, queue.Queue] = {}
         self._counters = BusCounters()

@@ -56,7 +56,7 @@ class StartupSequence:
         if self._aborted.is_set():
             raise SparkStartupError(INTERRUPTED)
 
-    def run(self, lock: threading.Lock, states: Dict[int, DeviceState]) -> None:
+    def run(self, lock, states: Dict[int, DeviceState]) -> None:
         """Bring every device up; raise :class:`SparkStartupError` naming what failed."""
         started = time.monotonic()
         try:
@@ -93,7 +93,7 @@ class StartupSequence:
                 '(update it with the REV Hardware Client)')
         self.firmware[device.can_id] = version
 
-    def bring_up(self, device: Device, lock: threading.Lock, state: DeviceState,
+    def bring_up(self, device: Device, lock, state: DeviceState,
                  stopping: Callable[[], bool]) -> None:
         """
         Configure ``device``: firmware (after a reset), parameters, statuses, clear faults.

@@ -74,7 +74,8 @@ class Supervisor:
     The heartbeat and reset-supervision threads of a set of devices.
 
     ``reconfigure(device)`` runs a device's start-up sequence (raising
-    :class:`SparkError`); ``states`` and ``lock`` are shared with the IO.
+    :class:`SparkError`); ``states`` and ``lock`` are shared with the IO. The locks are
+    re-entrant: close() from a signal handler may interrupt a holder in the same thread.
     """
 
     def __init__(self, backend: MotorControllerBackend, config: SparkDriveConfig, devices,
@@ -85,12 +86,12 @@ class Supervisor:
         self._devices = tuple(devices)
         self._reconfigure = reconfigure
         self._log = log
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()
         self.states: Dict[int, DeviceState] = {d.can_id: DeviceState() for d in devices}
         self.heartbeat_error: Optional[str] = None
         self._enabled = True
         self._last_write = -math.inf
-        self._beat_lock = threading.Lock()  # decide-and-send of one heartbeat
+        self._beat_lock = threading.RLock()  # decide-and-send of one heartbeat
         self._beating = False  # the latest heartbeat enabled devices
         self._stop = threading.Event()
         self._heartbeat: Optional[threading.Thread] = None
