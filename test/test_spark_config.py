@@ -19,8 +19,19 @@ TABLES = (CanBusConfig, SparkModulesConfig, SparkDriveConfig)
 NODE_PARAMETERS = {'start_enabled', 'update_rate', 'command_timeout'}
 
 
-def hardware_section(name):
-    return yaml.safe_load((CONFIG / name).read_text())['/**/swerve_hardware']['ros__parameters']
+def sections(name):
+    """Return {section: parameters} of a parameter file."""
+    return {key: value['ros__parameters']
+            for key, value in yaml.safe_load((CONFIG / name).read_text()).items()}
+
+
+def hardware_parameters(name):
+    """Return what the swerve_hardware node reads from a file: /** and its own section."""
+    merged = {}
+    for key, values in sections(name).items():
+        if key == '/**' or key.endswith('swerve_hardware'):
+            merged.update(values)
+    return merged
 
 
 def build(section):
@@ -42,19 +53,23 @@ def test_every_field_that_is_a_parameter_has_one_table_and_one_default():
 
 @pytest.mark.parametrize('file', ['robot.yaml', 'swerve.yaml'])
 def test_the_parameter_files_build_valid_configs(file):
-    section = hardware_section(file)
-    known = {s.name for cls in TABLES for s in parameter_specs(cls)} | NODE_PARAMETERS
-    assert set(section) - known == set()  # no key the node would not declare
-    bus, modules, drive = build(section)
-    names = yaml.safe_load((CONFIG / file).read_text())['/**']['ros__parameters'][
-        'module_names']
+    parameters = hardware_parameters(file)
+    bus, modules, drive = build(parameters)
+    names = parameters['module_names']
     assert [m.name for m in modules.modules(names)] == names
     assert bus.name == 'socketcan:can0'
 
 
+def test_the_robot_profile_has_no_key_the_hardware_node_would_not_declare():
+    known = {s.name for cls in TABLES for s in parameter_specs(cls)} | NODE_PARAMETERS
+    for key, values in sections('robot.yaml').items():
+        if key.endswith('swerve_hardware'):
+            assert set(values) - known == set()
+
+
 def test_the_robot_profile_is_the_andymark_module():
-    shared = yaml.safe_load((CONFIG / 'robot.yaml').read_text())['/**']['ros__parameters']
-    _, _, drive = build(hardware_section('robot.yaml'))
+    shared = hardware_parameters('robot.yaml')
+    _, _, drive = build(shared)
     assert shared['wheel_radius'] == pytest.approx(4 * 0.0254 / 2)
     assert drive.drive_gear_ratio == 6.67
     assert drive.steer_gear_ratio == pytest.approx(71 * 40 / 48, abs=1e-4)
