@@ -13,7 +13,8 @@ The limits |psi_i| <= Psi_max, |d psi_i/dt| <= a_max and a base_link speed cap b
 x = s_dot^2 on a grid of s: a velocity-limit curve x <= X(s) and an acceleration interval
 s_ddot in [max_i (-a - x c_i')/c_i, min_i (a - x c_i')/c_i] (empty above the pairwise
 curve, which joins X). A forward pass accelerates as hard as allowed from rest, a backward
-pass decelerates into rest, and the profile is the smaller of the two. Between grid points
+pass decelerates into rest, and the profile is the forward pass run under the backward one
+(the smaller of the two, joined by a step that itself keeps the bounds). Between grid points
 s_ddot is constant, so x is linear in s and the time of each step is 2h/(v_j + v_{j+1}).
 
 The profile rests where two segments meet with a different direction: across such a
@@ -131,6 +132,7 @@ class TimeOptimalPlanner:
         with np.errstate(divide='ignore'):
             limit = np.where(fastest > 0.0, (self.geometry.max_wheel_speed / fastest) ** 2,
                              np.inf)
+        limit = _below_chords(limit, s)
         linear = math.hypot(delta[0], delta[1])
         if self.path_speed is not None and linear > 0.0:
             limit = np.minimum(limit, (self.path_speed / linear) ** 2)
@@ -151,9 +153,10 @@ class TimeOptimalPlanner:
             reach = np.where(c > 0.0, a / c, np.inf)         # a / c_i
             bend = np.where(c > 0.0, cp / c, 0.0)            # c_i' / c_i
         two_h = 2.0 * np.diff(s)
-        forward = _forward_pass(limit, reach, bend, two_h)
-        backward = _forward_pass(limit[::-1], reach[::-1], -bend[::-1], two_h[::-1])
-        return s, np.minimum(forward, backward[::-1])
+        # Backward first, then forward under it: where the forward pass meets the backward
+        # curve, the step joining them is checked at both ends with the x it really has.
+        backward = _forward_pass(limit[::-1], reach[::-1], -bend[::-1], two_h[::-1])[::-1]
+        return s, _forward_pass(np.minimum(limit, backward), reach, bend, two_h)
 
 
 def line_grid(samples: int, refinement: int = 12) -> np.ndarray:
@@ -170,6 +173,26 @@ def line_grid(samples: int, refinement: int = 12) -> np.ndarray:
                            1.0 - ends[::-1], [1.0]))
 
 
+def _below_chords(limit: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """
+    Lower a velocity-limit curve so that the profile stays under it between grid points.
+
+    x is linear in s on each step; where X is convex the chord lies above X by up to
+    h^2 X'' / 8, so X_j is lowered by that, with X'' the largest second divided difference
+    at j and its neighbours.
+    """
+    h = np.diff(s)
+    with np.errstate(invalid='ignore'):
+        slope = np.diff(limit) / h
+        curvature = 2.0 * np.diff(slope) / (h[:-1] + h[1:])
+    bent = np.concatenate(([0.0], np.where(np.isfinite(curvature),
+                                           np.maximum(curvature, 0.0), 0.0), [0.0]))
+    # A point at a kink (where another wheel becomes the fastest) has a neighbour's chord.
+    bent = np.maximum(bent, np.maximum(np.roll(bent, 1), np.roll(bent, -1)))
+    step = np.concatenate(([h[0]], np.maximum(h[:-1], h[1:]), [h[-1]]))
+    return np.maximum(limit - bent * step ** 2 / 8.0, 0.0)
+
+
 def _acceleration_limit(a: float, c: np.ndarray, cp: np.ndarray) -> np.ndarray:
     """
     Return the largest x at each s for which some s_ddot meets every wheel's bound.
@@ -178,7 +201,7 @@ def _acceleration_limit(a: float, c: np.ndarray, cp: np.ndarray) -> np.ndarray:
     while a/c_i + a/c_k >= x (c_i'/c_i - c_k'/c_k), a bound on x where the bracket is > 0.
     A wheel passing through zero speed (c_i -> 0) gives x <= a/|c_i'| this way.
     """
-    with np.errstate(divide='ignore', invalid='ignore'):
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
         reach = np.where(c > 0.0, a / c, np.inf)
         bend = np.where(c > 0.0, cp / c, 0.0)
         gap = bend[:, :, None] - bend[:, None, :]
@@ -195,7 +218,10 @@ def _forward_pass(limit: np.ndarray, reach: np.ndarray, bend: np.ndarray,
     reach = a/c_i and bend = c_i'/c_i per grid point. Wheel i allows s_ddot <= reach -
     x bend at the step's start, and at its end, where x_{j+1} = x_j + 2h s_ddot,
     s_ddot <= (reach' - x_j bend') / (1 + 2h bend'): the bound holds at both ends of every
-    step, so between them it is off by O(h^2) only. Run on reversed arrays with the sign of
+    step, so between them it is off by O(h^2) only. The lower bounds are the same lines
+    mirrored (s_ddot >= -reach - x bend), so a step can start from x_j only while every
+    upper line stays above every lower one (:func:`_step_limit`), and x_j is capped there.
+    Run on reversed arrays with the sign of
     c' flipped it is the backward pass: decelerating into rest is accelerating out of it in
     reversed time.
     """
@@ -206,12 +232,28 @@ def _forward_pass(limit: np.ndarray, reach: np.ndarray, bend: np.ndarray,
         end_bend = np.where(usable, bend[1:] / denominator, 0.0)
     lines = np.concatenate((np.stack((reach[:-1], bend[:-1]), axis=-1),
                             np.stack((end_reach, end_bend), axis=-1)), axis=1)
+    limit = limit.copy()
+    limit[:-1] = np.minimum(limit[:-1], _step_limit(lines))
     if not np.any(lines[:, :, 1]):
         # No wheel speed changes along the line (no turn): the acceleration is the same at
         # every x, and x_j = min over k <= j of X_k + (S_j - S_k), S the summed 2h s_ddot.
         reached = np.concatenate(([0.0], np.cumsum(two_h * np.min(lines[:, :, 0], axis=1))))
         return reached + np.minimum.accumulate(limit - reached)
     return _integrate(limit, *_envelopes(lines, limit[:-1]), two_h)
+
+
+def _step_limit(lines: np.ndarray) -> np.ndarray:
+    """
+    Return per step the largest x_j from which some s_ddot meets every line both ways.
+
+    reach_k - x bend_k >= -reach_m - x bend_m for every pair of lines k, m: a bound
+    x <= (reach_k + reach_m) / (bend_k - bend_m) wherever bend_k > bend_m.
+    """
+    reach, bend = lines[:, :, 0], lines[:, :, 1]
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        gap = bend[:, :, None] - bend[:, None, :]
+        bound = np.where(gap > 0.0, (reach[:, :, None] + reach[:, None, :]) / gap, np.inf)
+    return np.min(bound.reshape(len(lines), -1), axis=1)
 
 
 def _envelopes(lines: np.ndarray, caps: np.ndarray) -> tuple:
