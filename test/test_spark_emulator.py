@@ -198,7 +198,8 @@ def test_command_line_options_build_the_devices():
     options = parse_args(['--drive-ids', '1', '3', '--steer-ids', '2', '4',
                           '--steer-offsets', '0.5', '--old-firmware', '3', '--silent', '4',
                           '--fault', '1', '--fail-parameter', '2:149',
-                          '--reset-after', '4:2.5', '3:1'])
+                          '--reset-after', '4:2.5', '3:1', '--heartbeat-locked', '2',
+                          '--duplicate', '3'])
     devices = {d.device: d for d in build_devices(options)}
     assert sorted(devices) == [1, 2, 3, 4]
     assert devices[2].analog_offset == 0.5 and devices[4].analog_offset == 0.0
@@ -208,6 +209,8 @@ def test_command_line_options_build_the_devices():
     assert devices[2].failing_parameter == 149
     assert devices[2].motor.gear_ratio > devices[1].motor.gear_ratio  # PG71 vs CIM
     assert reset_schedule(options) == [(3, 1.0), (4, 2.5)]
+    assert devices[2].heartbeat_locked and not devices[1].heartbeat_locked
+    assert len(devices[3].unique_ids) == 2 and len(devices[4].unique_ids) == 1
 
 
 def test_console_script_exits_0_on_sigterm():

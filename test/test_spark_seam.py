@@ -8,7 +8,7 @@ import pytest
 from swerve_icr_ros.drive.interface import ModuleTarget
 from swerve_icr_ros.spark.backend import (BusCounters, DeviceFeedback, FirmwareVersion,
                                           MotorControllerBackend)
-from swerve_icr_ros.spark.config import SparkDriveConfig, SparkModule
+from swerve_icr_ros.spark.config import CanBusConfig, SparkDriveConfig, SparkModule
 from swerve_icr_ros.spark.drive_io import SparkDriveIO
 
 FRAMES = ('STATUS_0', 'STATUS_1', 'STATUS_2', 'STATUS_3')
@@ -90,3 +90,10 @@ def test_the_io_runs_on_any_backend():
     assert backend.sent[-1] == ('close', None, None)
     assert ('heartbeat', (), None) in backend.sent  # the all-zero heartbeat at close
     assert math.isfinite(io.bus_load().percent)
+
+
+def test_open_bus_names_a_bus_that_cannot_be_opened():
+    bus = CanBusConfig(can_interface='no_such_interface', can_channel='nowhere0')
+    with pytest.raises(RuntimeError, match='cannot open CAN bus no_such_interface:nowhere0'):
+        SparkDriveIO.open_bus(bus, [SparkModule('only', drive_id=1, steer_id=2)],
+                              write_rate=50.0)

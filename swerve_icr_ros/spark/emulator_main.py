@@ -8,7 +8,8 @@ Example, a robot's eight SPARKs on a virtual SocketCAN interface::
 
 then start the ``hardware`` node with ``can_channel:=vcan0``. Runs until SIGINT or SIGTERM.
 ``--reset-after 6:10`` resets device 6 ten seconds after the start (a brown-out: its
-configuration is lost), to watch the node reconfigure it.
+configuration is lost), to watch the node reconfigure it; ``--heartbeat-locked 3`` and
+``--duplicate 4`` show the start-up refusing a locked device and two devices on one id.
 """
 
 import argparse
@@ -48,6 +49,10 @@ def parse_args(args=None) -> argparse.Namespace:
                         help='refuse writes of parameter PARAM (number) on device ID')
     parser.add_argument('--reset-after', nargs='*', default=[], metavar='ID:SECONDS',
                         help='reset device ID (configuration lost) SECONDS after the start')
+    parser.add_argument('--heartbeat-locked', type=int, nargs='*', default=[], metavar='ID',
+                        help='devices locked to a roboRIO heartbeat (they ignore ours)')
+    parser.add_argument('--duplicate', type=int, nargs='*', default=[], metavar='ID',
+                        help='CAN ids answered by two devices (two unique ids)')
     return parser.parse_args(args)
 
 
@@ -78,6 +83,9 @@ def build_devices(options: argparse.Namespace) -> list:
         if number in options.fault:
             device.active_faults = 1 << 2  # sensor fault
         device.failing_parameter = failing.get(number)
+        device.heartbeat_locked = number in options.heartbeat_locked
+        if number in options.duplicate:
+            device.twin_unique_id = 0x7E000000 + number
     return devices
 
 
