@@ -16,7 +16,7 @@ from typing import Dict
 
 class ParameterType(enum.IntEnum):
     """
-    Parameter types as REVLib numbers them (and DESIGN.md section 5).
+    Parameter types as REVLib numbers them (docs/design.md section 6.7).
 
     REV's frames JSON describes PARAMETER_WRITE_RESPONSE's type field as 1 int .. 4 bool;
     REVLib and SPARK traffic captured by others use int32 0, uint32 1, float 2, bool 3. The
