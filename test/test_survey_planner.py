@@ -8,7 +8,7 @@ checked against hand derivations.
 
 import math
 
-from hypothesis import event, given, HealthCheck, settings, strategies as st
+from hypothesis import assume, event, given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -142,6 +142,29 @@ def test_bad_config_is_refused_naming_the_parameter():
         SurveyConfig(start_pose=(0.0, 0.0))
 
 
+def convex_hull(points):
+    """Return the convex hull, counter-clockwise, by Andrew's monotone chain."""
+    points = sorted(set(points))
+
+    def half(sequence):
+        chain = []
+        for p in sequence:
+            while len(chain) >= 2 and ((chain[-1][0] - chain[-2][0]) * (p[1] - chain[-2][1])
+                                       - (chain[-1][1] - chain[-2][1]) * (p[0] - chain[-2][0])
+                                       <= 1e-9):
+                chain.pop()
+            chain.append(p)
+        return chain[:-1]
+
+    return half(points) + half(points[::-1])
+
+
+def shoelace(points) -> float:
+    """Return the area of a polygon."""
+    x, y = np.array(points).T
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
+
+
 @st.composite
 def survey_cases(draw):
     """Draw a robot (3-5 modules), a footprint ahead in a random direction, area and start."""
@@ -176,6 +199,12 @@ def survey_cases(draw):
     footprint = (*corners.min(axis=0), *corners.max(axis=0))
     size = draw(st.floats(0.2, 1.2)), draw(st.floats(0.2, 1.2))
     area = (0.0, 0.0, size[0], size[1])
+    if draw(st.booleans()):  # a convex polygon inside that box instead
+        points = [(draw(st.floats(0.0, size[0])), draw(st.floats(0.0, size[1])))
+                  for _ in range(draw(st.integers(3, 7)))]
+        hull = convex_hull(points)
+        assume(len(hull) >= 3 and shoelace(hull) > 0.02)
+        area = tuple(float(c) for p in hull for c in p)
     bearing, distance = draw(st.floats(-math.pi, math.pi)), draw(st.floats(0.3, 2.0))
     centre = np.array([size[0] / 2, size[1] / 2])
     start = centre + (distance + max(size) / 2) * np.array([math.cos(bearing),
@@ -219,7 +248,8 @@ def test_random_plans_cover_the_area_and_never_touch_unswept_floor(case):
         event('refused: start')
         assert 'start' in str(error)
         reach = np.hypot(*geometry.positions.T).max() + config.wheel_contact_width / 2
-        start, (x0, y0, x1, y1) = config.start, config.area
+        start = config.start
+        (x0, y0), (x1, y1) = np.min(config.polygon, axis=0), np.max(config.polygon, axis=0)
         gap = math.hypot(max(x0 - start.x, 0, start.x - x1), max(y0 - start.y, 0, start.y - y1))
         assert gap < reach + config.wheel_margin
         return
@@ -227,3 +257,17 @@ def test_random_plans_cover_the_area_and_never_touch_unswept_floor(case):
     assert report.violations == [], report.violations[:3]
     assert report.coverage == 1.0
     assert all(s.speed == config.survey_speed for s in plan.segments if s.kind == 'survey')
+
+
+def test_a_slanted_rectangle_is_surveyed_along_its_own_edges():
+    """A 2 m x 1 m area turned by 30 deg: lanes along its long edge, complete and safe."""
+    c, s = math.cos(math.pi / 6), math.sin(math.pi / 6)
+    corners = [(1.5 + c * u - s * v, 0.5 + s * u + c * v)
+               for u, v in ((0, 0), (2, 0), (2, 1), (0, 1))]
+    config = SurveyConfig(area=tuple(x for p in corners for x in p))
+    plan, report, _ = run(config, PAPER, cell=0.01)
+    assert report.coverage == 1.0 and report.violations == []
+    # Along the long edge one lane (1 m + 0.04 m fits in the 1.2 m strip) is the fastest.
+    assert plan.lane_count == 1
+    assert abs(plan.lane_direction[0] * c + plan.lane_direction[1] * s) == pytest.approx(1.0)
+    assert plan.area_size == pytest.approx(2.0)

@@ -84,7 +84,7 @@ def coverage_figure(path: Path, poses: np.ndarray, report: SurveyReport, footpri
         ax.plot([], [], 's', color='gold', label=f'unswept ({report.uncovered_area:.4f} m²)')
     ax.set_aspect('equal')
     ax.autoscale()
-    ax.margins(0.03)
+    ax.margins(0.05)
     ax.set_xlabel('x (m, odom)')
     ax.set_ylabel('y (m, odom)')
     ax.set_title(f'coverage {100 * report.coverage:.2f} %, '

@@ -157,16 +157,25 @@ def _thin(index: np.ndarray, pose: np.ndarray, reach: float, step: float) -> np.
     return index[keep]
 
 
-def _sweep(first, xc, yc, times, poses, box, chunk=64):
-    """Set ``first`` (ny, nx) to the earliest time each cell centre is inside the box."""
+def _sweep(first, xc, yc, times, poses, box, budget=600_000):
+    """
+    Set ``first`` (ny, nx) to the earliest time each cell centre is inside the box.
+
+    Samples go in chunks whose cells x samples stay within ``budget`` (memory bound).
+    """
     corners = np.array([[box[0], box[1]], [box[2], box[1]], [box[2], box[3]], [box[0], box[3]]])
-    for k in range(0, len(times), chunk):
+    k, chunk = 0, 64
+    while k < len(times):
         t, p = times[k:k + chunk], poses[k:k + chunk]
         c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
         ox = p[:, 0:1] + c[:, None] * corners[:, 0] - s[:, None] * corners[:, 1]
         oy = p[:, 1:2] + s[:, None] * corners[:, 0] + c[:, None] * corners[:, 1]
         i0, i1 = np.searchsorted(xc, ox.min()), np.searchsorted(xc, ox.max(), side='right')
         j0, j1 = np.searchsorted(yc, oy.min()), np.searchsorted(yc, oy.max(), side='right')
+        if len(t) * max(0, i1 - i0) * max(0, j1 - j0) > budget and chunk > 1:
+            chunk //= 2
+            continue
+        k, chunk = k + len(t), 64
         if i0 >= i1 or j0 >= j1:
             continue
         gx, gy = np.meshgrid(xc[i0:i1], yc[j0:j1])
