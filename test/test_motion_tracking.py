@@ -1,0 +1,143 @@
+"""
+Tracking a planned reference (feed-forward plus feedback), body-twist commands, paths.
+
+The closed loop is integrated here as x_dot = u_tilde (eq. 22) and compared with the
+error decay e(t) = e0 exp(-k_p t) that the law promises; the circle of a constant body
+twist and the path rules are written out in the test.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.motion.config import MotionConfig
+from swerve_icr_ros.motion.paths import check_workspace, waypoints_from_poses
+from swerve_icr_ros.motion.time_optimal import TimeOptimalPlanner
+from swerve_icr_ros.motion.tracking import (
+    BodyTwistCommand, master_input, ReferenceTracker, tracking_u_tilde)
+
+
+def paper_trajectory():
+    """Return the time-optimal reference of the paper's goal (1, 1, 1) from the origin."""
+    planner = TimeOptimalPlanner(SwerveGeometry.paper_robot(), 20.0)
+    return planner.plan_goal((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+
+
+def test_closed_loop_from_an_offset_start_decays_with_kp():
+    """Integrating x_dot = u_tilde: e(t) = e0 exp(-k_p t) along the whole motion."""
+    trajectory = paper_trajectory()
+    kp, dt = 4.0, 2e-4
+    tracker = ReferenceTracker(trajectory, kp)
+    x = np.array([0.1, -0.05, 0.2])
+    e0 = -x
+    worst = 0.0
+    for k in range(int(4.0 / dt)):
+        t = k * dt
+        step = tracker.update(Pose2D(*x), stamp=100.0 + t)
+        expected = e0 * math.exp(-kp * t)
+        worst = max(worst, float(np.max(np.abs(step.error - expected))))
+        x = x + dt * step.u_tilde
+    assert worst < 2e-4        # Euler's O(dt) against an error of 0.2 at the start
+    assert tracker.finished
+    assert np.allclose(x, (1.0, 1.0, 1.0), atol=2e-7 + 0.2 * math.exp(-kp * 4.0))
+
+
+def test_the_reference_advances_with_stamps_and_rate_only():
+    trajectory = paper_trajectory()
+    tracker = ReferenceTracker(trajectory, 1.0)
+    pose = Pose2D(0.0, 0.0, 0.0)
+    assert tracker.update(pose, 50.0).time == 0.0          # the first stamp is the origin
+    assert tracker.update(pose, 50.5).time == pytest.approx(0.5)
+    assert tracker.update(pose, 50.5).time == pytest.approx(0.5)   # a repeated stamp
+    assert tracker.update(pose, 50.4).time == pytest.approx(0.5)   # an older one
+    step = tracker.update(pose, 51.5, rate=0.0)             # steers not aligned: wait
+    assert step.time == pytest.approx(0.5) and not np.any(step.reference_velocity)
+    step = tracker.update(pose, 52.5, rate=0.5)
+    assert step.time == pytest.approx(1.0)
+    _, velocity = trajectory.sample(1.0)
+    assert np.allclose(step.reference_velocity, 0.5 * velocity)
+    assert tracker.update(pose, 1000.0).time == trajectory.duration
+
+
+def test_the_law_is_feedforward_plus_kp_times_the_wrapped_error():
+    pose = Pose2D(1.0, 2.0, math.pi - 0.01)
+    u_tilde = tracking_u_tilde((1.5, 1.0, -math.pi + 0.01), (0.1, 0.2, 0.3), pose, 2.0)
+    assert np.allclose(u_tilde, (0.1 + 2.0 * 0.5, 0.2 - 2.0, 0.3 + 2.0 * 0.02))
+
+
+def test_master_input_inverts_g():
+    """x_dot = G u (eq. 14, 20) with (g_x, g_y) = -J R(theta) p_m, written out here."""
+    geometry = SwerveGeometry.paper_robot()
+    theta = 0.7
+    u = master_input(geometry, (0.3, -0.2, 0.5), theta)
+    a, b = geometry.positions[geometry.master]
+    gx = a * math.sin(theta) + b * math.cos(theta)
+    gy = b * math.sin(theta) - a * math.cos(theta)
+    assert np.allclose((u[0] + gx * u[2], u[1] + gy * u[2], u[2]), (0.3, -0.2, 0.5))
+
+
+def test_a_constant_body_twist_drives_a_circle():
+    """(v, 0, omega) from the origin: x = v/omega sin(omega t), y = v/omega (1 - cos)."""
+    command = BodyTwistCommand(0.3, 0.0, 0.5)
+    x, dt = np.zeros(3), 1e-4
+    for _ in range(int(2.0 / dt)):
+        x = x + dt * command.u_tilde(x[2])
+    radius = 0.3 / 0.5
+    assert np.allclose(x, (radius * math.sin(1.0), radius * (1.0 - math.cos(1.0)), 1.0),
+                       atol=1e-4)
+    assert np.allclose(BodyTwistCommand(1.0, 0.5, 0.2).u_tilde(math.pi / 2), (-0.5, 1.0, 0.2))
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
+def test_a_twist_that_is_not_finite_is_rejected(bad):
+    with pytest.raises(ValueError, match='vy'):
+        BodyTwistCommand(0.0, bad, 0.0)
+
+
+def test_path_headings_turn_the_short_way_and_the_start_is_prepended():
+    points = waypoints_from_poses([(1.0, 0.0, 3.0), (2.0, 0.0, -3.0), (2.0, 1.0, 3.0)],
+                                  start=Pose2D(0.0, 0.0, 0.0))
+    short = 2 * math.pi - 6.0
+    assert np.allclose(points, [(0.0, 0.0, 0.0), (1.0, 0.0, 3.0), (2.0, 0.0, 3.0 + short),
+                                (2.0, 1.0, 3.0)])
+    same = waypoints_from_poses([Pose2D(0.0, 0.0, 0.0), Pose2D(1.0, 0.0, 0.0)],
+                                start=Pose2D(0.0, 0.0, 2 * math.pi))
+    assert len(same) == 2
+
+
+@pytest.mark.parametrize('poses, problem', [
+    ([], 'empty'),
+    ([(0.0, 0.0, 0.0), (math.nan, 1.0, 0.0)], 'pose 1 is not finite'),
+    ([(0.0, 0.0, 0.0), (1.0, 0.0, math.inf)], 'pose 1 is not finite'),
+    ([(0.0, 0.0, 0.0), (1.0, 0.0, 0.5), (1.0, 0.0, 0.5)], 'poses 1 and 2 are the same'),
+])
+def test_bad_paths_are_rejected_naming_the_problem(poses, problem):
+    with pytest.raises(ValueError, match=problem):
+        waypoints_from_poses(poses)
+
+
+def test_a_turn_in_place_is_a_valid_path_step():
+    points = waypoints_from_poses([(0.0, 0.0, 0.0), (0.0, 0.0, 1.0)])
+    trajectory = TimeOptimalPlanner(SwerveGeometry.paper_robot(), 20.0).plan(points)
+    assert trajectory.duration > 0.0
+    assert np.allclose(trajectory.end, (0.0, 0.0, 1.0))
+
+
+def test_workspace_names_the_first_waypoint_outside():
+    points = waypoints_from_poses([(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (3.0, 0.0, 0.0)])
+    check_workspace(points, (-1.0, -1.0, 3.0, 1.0))
+    with pytest.raises(ValueError, match='waypoint 2'):
+        check_workspace(points, (-1.0, -1.0, 2.0, 1.0))
+
+
+def test_motion_config_defaults_and_validation():
+    config = MotionConfig()
+    assert (config.max_wheel_acceleration, config.motion_profile, config.path_speed) == \
+        (20.0, 'time_optimal', 0.0508)
+    with pytest.raises(ValueError, match='motion_profile'):
+        MotionConfig(motion_profile='fast')
+    with pytest.raises(ValueError, match='path_speed'):
+        MotionConfig(path_speed=0.0)
