@@ -63,6 +63,9 @@ class SurveyConfig:
                                  high=0.1)
     speed_tolerance: float = parameter(0.05, 'relative band around survey_speed in which a '
                                        'sweep counts', low=0.0, high=0.5)
+    speed_window: float = parameter(0.1, 'time over which the verifier measures the sensor '
+                                    'speed (0 = between consecutive poses)', unit='s',
+                                    low=0.0, high=5.0)
 
     def __post_init__(self):
         """Check ranges and shapes, naming the parameter."""
