@@ -140,6 +140,12 @@ def test_bad_config_is_refused_naming_the_parameter():
         SurveyConfig(survey_speed=-1.0)
     with pytest.raises(ValueError, match='start_pose'):
         SurveyConfig(start_pose=(0.0, 0.0))
+    with pytest.raises(ValueError, match='not convex'):
+        SurveyConfig(area=(0.0, 0.0, 2.0, 0.0, 1.0, 0.5, 2.0, 1.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match='three or more'):
+        SurveyConfig(area=(0.0, 0.0, 1.0, 0.0, 1.0))
+    clockwise = SurveyConfig(area=(0.0, 0.0, 0.0, 1.0, 1.0, 0.0)).polygon
+    assert clockwise.tolist() == [[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]  # turned round
 
 
 def convex_hull(points):
