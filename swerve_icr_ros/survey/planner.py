@@ -170,7 +170,7 @@ def _comb(config: SurveyConfig, positions, lane_angle: float, drive_angle: float
     if reverse:
         offsets = offsets[::-1]
     # Per lane: from the sensor wholly before the area's part in its strip to wholly past.
-    extents = [band_extent(u, v, k + l_min, k + l_max) for k in offsets]
+    extents = [band_extent(u, v, lateral + l_min, lateral + l_max) for lateral in offsets]
     starts = [low - f_max - run for low, _ in extents]
     ends = [high - f_min + run for _, high in extents]
     heading = float(wrap_angle(lane_angle - drive_angle))
@@ -208,10 +208,10 @@ def plan_survey(config: SurveyConfig, geometry: SwerveGeometry,
     """
     Return the fastest safe comb plan over lane directions, driving directions and order.
 
-    Lanes run along odom +-x or +-y or along any edge of the area or across it; the
-    driving direction is base_link +-x or +-y, the
-    one the footprint is ahead of; the ground acceleration is r * max_wheel_acceleration.
-    Raise :class:`SurveyPlanError` naming the reason when no combination is safe.
+    Lanes run along odom +-x or +-y, or along or across any edge of the area; the driving
+    direction is base_link +-x or +-y, one that the footprint is ahead of; the ground
+    acceleration is r * max_wheel_acceleration. Raise :class:`SurveyPlanError` naming the
+    reason when no combination is safe.
     """
     acceleration = geometry.wheel_radius * max_wheel_acceleration
     if config.transit_speed > geometry.max_ground_speed:
@@ -219,10 +219,13 @@ def plan_survey(config: SurveyConfig, geometry: SwerveGeometry,
                               f'top ground speed of the wheels, {geometry.max_ground_speed} m/s')
     plans, reasons = [], []
     edges = np.diff(np.vstack([config.polygon, config.polygon[:1]]), axis=0)
-    lane_angles = sorted({round(float(wrap_angle(a + q)), 12) for a in
-                          [0.0, *np.arctan2(edges[:, 1], edges[:, 0])] for q in DRIVE_ANGLES})
+    lane_angles = {}  # one of each direction, rounded only to find the repeats
+    for edge_angle in [0.0, *np.arctan2(edges[:, 1], edges[:, 0])]:
+        for quarter in DRIVE_ANGLES:
+            angle = float(wrap_angle(edge_angle + quarter))
+            lane_angles.setdefault(round(angle, 9), angle)
     for drive_angle, name in zip(DRIVE_ANGLES, ('+x', '+y', '-x', '-y')):
-        for lane_angle in lane_angles:
+        for lane_angle in lane_angles.values():
             for reverse in (False, True):
                 try:
                     plans.append(_comb(config, geometry.positions, lane_angle, drive_angle,
