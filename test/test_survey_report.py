@@ -29,7 +29,8 @@ def test_report_files_carry_coverage_violations_time_and_efficiency(tmp_path):
                              np.zeros(len(t))])
     area = (0.0, -0.3, 1.0, 0.6)
     report = verify_survey(t, poses, FOOTPRINT, WHEELS, 0.02, area, V, NAMES, cell_size=0.01)
-    summary = write_survey_report(tmp_path, t, poses, report, FOOTPRINT, WHEELS, NAMES, 1.0)
+    summary = write_survey_report(tmp_path, t, poses, report, FOOTPRINT, WHEELS, NAMES, 1.0,
+                                  notes=['segment return 1 aborted at 26.5 s'])
     for name in ('coverage.png', 'speed.png'):
         assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     written = json.loads((tmp_path / 'report.json').read_text())
@@ -42,3 +43,5 @@ def test_report_files_carry_coverage_violations_time_and_efficiency(tmp_path):
     markdown = (tmp_path / 'report.md').read_text()
     assert '| wheel violations | 2 ' in markdown and 'front_left' in markdown
     assert f'{100 * 0.8 / 0.9:.3f} %' in markdown
+    assert '- segment return 1 aborted at 26.5 s' in markdown
+    assert written['notes'] == ['segment return 1 aborted at 26.5 s']

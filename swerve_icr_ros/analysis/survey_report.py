@@ -122,20 +122,23 @@ def speed_figure(path: Path, times, poses, report: SurveyReport, footprint,
 
 def _markdown(summary: dict, report: SurveyReport) -> str:
     speed = report.speed
-    lines = ['# Survey report', '', '| quantity | value |', '|---|---|',
-             f'| area | {summary["area_m2"]:.3f} m², {list(report.area)} |',
-             f'| coverage at survey speed | {100 * report.coverage:.3f} % |',
-             f'| unswept area | {report.uncovered_area:.5f} m² |',
-             f'| wheel violations | {len(report.violations)} '
-             f'({report.violation_area:.5f} m²) |',
-             f'| total time | {report.total_time:.1f} s |',
-             f'| time sweeping at survey speed | {report.swept_time:.1f} s |',
-             f'| efficiency | {summary["efficiency"]:.3f} |',
-             f'| survey speed mean / std | {speed.get("mean", float("nan")):.5f} / '
-             f'{speed.get("std", float("nan")):.5f} m/s (target {report.survey_speed}) |',
-             f'| survey motion within ±{100 * report.speed_tolerance:.0f} % | '
-             f'{100 * speed.get("within_tolerance", float("nan")):.2f} % |',
-             f'| top speed | {speed["max"]:.3f} m/s |']
+    lines = ['# Survey report', '']
+    if summary['notes']:
+        lines += ['## Notes', ''] + [f'- {note}' for note in summary['notes']] + ['']
+    lines += ['| quantity | value |', '|---|---|',
+              f'| area | {summary["area_m2"]:.3f} m², {list(report.area)} |',
+              f'| coverage at survey speed | {100 * report.coverage:.3f} % |',
+              f'| unswept area | {report.uncovered_area:.5f} m² |',
+              f'| wheel violations | {len(report.violations)} '
+              f'({report.violation_area:.5f} m²) |',
+              f'| total time | {report.total_time:.1f} s |',
+              f'| time sweeping at survey speed | {report.swept_time:.1f} s |',
+              f'| efficiency | {summary["efficiency"]:.3f} |',
+              f'| survey speed mean / std | {speed.get("mean", float("nan")):.5f} / '
+              f'{speed.get("std", float("nan")):.5f} m/s (target {report.survey_speed}) |',
+              f'| survey motion within ±{100 * report.speed_tolerance:.0f} % | '
+              f'{100 * speed.get("within_tolerance", float("nan")):.2f} % |',
+              f'| top speed | {speed["max"]:.3f} m/s |']
     if 'estimated_time' in summary:
         lines.append(f'| planned time | {summary["estimated_time"]:.1f} s |')
     lines += ['', f'Efficiency = area / (sensor width {summary["sensor_width"]} m × survey '
@@ -151,19 +154,20 @@ def _markdown(summary: dict, report: SurveyReport) -> str:
 
 def write_survey_report(output, times, poses, report: SurveyReport, footprint,
                         wheel_points, wheel_names: Sequence[str], sensor_width: float,
-                        plan=None, speed_window: float = 0.1) -> dict:
+                        plan=None, speed_window: float = 0.1, notes: Sequence[str] = ()) -> dict:
     """
     Write coverage.png, speed.png, report.md and report.json into ``output``.
 
-    ``plan`` (a survey plan, optional) adds its estimated time and lane count. Return the
-    summary written to report.json.
+    ``plan`` (a survey plan, optional) adds its estimated time and lane count; ``notes``
+    (for example which segment failed, and when) head the report. Return the summary
+    written to report.json.
     """
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     poses = np.asarray(poses, float)
     summary = report.to_dict()
     summary.update(area_m2=report.area_size, sensor_width=float(sensor_width),
-                   efficiency=efficiency(report, sensor_width))
+                   efficiency=efficiency(report, sensor_width), notes=list(notes))
     if plan is not None:
         summary.update(estimated_time=plan.estimated_time, lane_count=plan.lane_count,
                        planned_efficiency=plan.efficiency,
