@@ -27,22 +27,31 @@ def paper_trajectory():
 
 
 def test_closed_loop_from_an_offset_start_decays_with_kp():
-    """Integrating x_dot = u_tilde: e(t) = e0 exp(-k_p t) along the whole motion."""
+    """
+    The robot holds each command for dt: x_{k+1} = x_k + dt u_tilde_k (eq. 22 sampled).
+
+    With the mean-velocity feed-forward the error is exactly the Euler step of
+    e_dot = -k_p e: e_k = e0 (1 - k_p dt)^k, close to e0 exp(-k_p t).
+    """
     trajectory = paper_trajectory()
-    kp, dt = 4.0, 2e-4
+    kp, dt = 4.0, 0.01
     tracker = ReferenceTracker(trajectory, kp)
     x = np.array([0.1, -0.05, 0.2])
     e0 = -x
-    worst = 0.0
-    for k in range(int(4.0 / dt)):
-        t = k * dt
-        step = tracker.update(Pose2D(*x), stamp=100.0 + t)
-        expected = e0 * math.exp(-kp * t)
-        worst = max(worst, float(np.max(np.abs(step.error - expected))))
+    first = tracker.update(Pose2D(*x), stamp=100.0)
+    assert np.allclose(first.error, e0)
+    x = x + dt * first.u_tilde
+    # The first cycle knows no period yet (feed-forward x_r_dot(0) = 0): exact from then on.
+    e1 = tracker.update(Pose2D(*x), stamp=100.0 + dt).error
+    x = x + dt * tracker.update(Pose2D(*x), stamp=100.0 + dt).u_tilde
+    assert np.allclose(e1, e0 * (1.0 - kp * dt), atol=1e-4)
+    for k in range(2, int(4.0 / dt)):
+        step = tracker.update(Pose2D(*x), stamp=100.0 + k * dt)
+        assert np.allclose(step.error, e1 * (1.0 - kp * dt) ** (k - 1), atol=1e-9)
+        assert np.allclose(step.error, e0 * math.exp(-kp * k * dt), atol=0.01 * 0.2)
         x = x + dt * step.u_tilde
-    assert worst < 2e-4        # Euler's O(dt) against an error of 0.2 at the start
     assert tracker.finished
-    assert np.allclose(x, (1.0, 1.0, 1.0), atol=2e-7 + 0.2 * math.exp(-kp * 4.0))
+    assert np.allclose(x, (1.0, 1.0, 1.0), atol=1e-9 + 0.2 * (1.0 - kp * dt) ** 400)
 
 
 def test_the_reference_advances_with_stamps_and_rate_only():
@@ -57,8 +66,10 @@ def test_the_reference_advances_with_stamps_and_rate_only():
     assert step.time == pytest.approx(0.5) and not np.any(step.reference_velocity)
     step = tracker.update(pose, 52.5, rate=0.5)
     assert step.time == pytest.approx(1.0)
-    _, velocity = trajectory.sample(1.0)
-    assert np.allclose(step.reference_velocity, 0.5 * velocity)
+    # Feed-forward: the mean velocity over the next period (1 s at half rate: to t = 1.5).
+    now, _ = trajectory.sample(1.0)
+    ahead, _ = trajectory.sample(1.5)
+    assert np.allclose(step.reference_velocity, (ahead - now) / 1.0)
     assert tracker.update(pose, 1000.0).time == trajectory.duration
 
 

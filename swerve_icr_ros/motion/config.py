@@ -30,6 +30,10 @@ class MotionConfig:
     path_speed: float = parameter(
         SURVEY_PATH_SPEED, 'base_link speed along follow_path (2 in/s)', unit='m/s',
         low=1e-4, high=10.0, read_only=False)
+    profile_margin: float = parameter(
+        0.05, 'share of Psi_max and max_wheel_acceleration the planned reference leaves '
+        'to the feedback (without it the limits clip the feedback and the robot lags)',
+        low=0.0, high=0.5)
     cmd_vel_timeout: float = parameter(
         0.5, 'no cmd_vel for this long -> decelerate to rest', unit='s', low=0.01,
         high=60.0)

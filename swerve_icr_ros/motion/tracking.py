@@ -10,13 +10,13 @@ With x_r fixed at the goal and x_r_dot = 0 it is eq. 23 exactly.
 
 from dataclasses import dataclass
 import math
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
 from swerve_icr_ros.core.controller import pose_error
 from swerve_icr_ros.core.kinematics import master_input_from_twist, SwerveGeometry
-from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.core.se2 import Pose2D, wrap_angle
 from swerve_icr_ros.motion.limits import u_tilde_from_body_twist
 from swerve_icr_ros.motion.trajectory import Trajectory
 
@@ -80,8 +80,13 @@ class ReferenceTracker:
     wall clock, so lockstep or faster-than-real-time simulation moves exactly as real time
     does. ``rate`` in [0, 1] is for steer alignment: passing the last cycle's alignment
     scale makes the reference wait while the steers turn (at the start and at corners)
-    instead of running away from a robot that cannot follow yet; the feed-forward is then
-    x_r_dot * rate, the velocity of the slowed reference.
+    instead of running away from a robot that cannot follow yet.
+
+    The feed-forward is the reference's mean velocity over the coming period (the last
+    stamp interval; x_r_dot at the first cycle): a command held until the next odometry
+    then moves the robot as far as the reference moves, and the sampled error obeys
+    e_{k+1} = (1 - k_p dt) e_k exactly (the Euler step of e_dot = -k_p e) while the
+    period is constant, instead of lagging by about dt/2 of the reference's motion.
     """
 
     def __init__(self, trajectory: Trajectory, kp: float):
@@ -91,6 +96,7 @@ class ReferenceTracker:
         self.trajectory = trajectory
         self.kp = float(kp)
         self.time = 0.0
+        self.period: Optional[float] = None
         self._last_stamp = None
 
     @property
@@ -106,12 +112,21 @@ class ReferenceTracker:
             raise ValueError(f'stamp and rate must be finite, got {stamp}, {rate}')
         rate = min(1.0, max(0.0, rate))
         if self._last_stamp is not None and stamp > self._last_stamp:
-            self.time = min(self.time + (stamp - self._last_stamp) * rate,
-                            self.trajectory.duration)
+            self.period = stamp - self._last_stamp
+            self.time = min(self.time + self.period * rate, self.trajectory.duration)
         if self._last_stamp is None or stamp > self._last_stamp:
             self._last_stamp = stamp
         reference, velocity = self.trajectory.sample(self.time)
-        velocity = velocity * rate
+        if self.period is None:
+            velocity = velocity * rate
+        else:
+            # The command is held until the next odometry, one period on: feed forward the
+            # reference's mean velocity over that period, so the held command moves the
+            # robot exactly as far as the reference goes.
+            ahead, _ = self.trajectory.sample(min(self.time + self.period * rate,
+                                                  self.trajectory.duration))
+            velocity = np.append(ahead[:2] - reference[:2],
+                                 wrap_angle(float(ahead[2] - reference[2]))) / self.period
         error = pose_error(Pose2D(*reference.tolist()), pose)
         return TrackingStep(velocity + self.kp * error, reference, velocity, error,
                             self.time, self.finished)

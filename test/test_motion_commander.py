@@ -1,0 +1,159 @@
+"""
+The motion commander: goals, paths, twists, cancels and preemptions, all within the limits.
+
+The robot is the kinematic model x_dot = u_tilde (eq. 22) integrated here; wheel speeds
+are computed in the test from u_tilde by the rigid body (eq. 3-8, 11).
+"""
+
+import math
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+from strategies import geometries, poses
+
+from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.motion.commander import MotionCommander, MotionMode
+from swerve_icr_ros.motion.config import MotionConfig
+from swerve_icr_ros.motion.tracking import BodyTwistCommand
+
+DT = 0.01
+
+
+def wheel_speeds(geometry, theta, u_tilde):
+    """Return |psi_i| of every module for u_tilde at heading theta."""
+    c, s = math.cos(theta), math.sin(theta)
+    out = []
+    for a, b in geometry.positions:
+        arm_x, arm_y = c * a - s * b, s * a + c * b
+        out.append(math.hypot(u_tilde[0] - u_tilde[2] * arm_y, u_tilde[1] + u_tilde[2] * arm_x))
+    return np.array(out) / geometry.wheel_radius
+
+
+class Robot:
+    """A kinematic robot under the commander, checking every command against the limits."""
+
+    def __init__(self, geometry, commander, pose=(0.0, 0.0, 0.0)):
+        """Start at ``pose`` at rest."""
+        self.geometry, self.commander = geometry, commander
+        self.x = np.array(pose, dtype=float)
+        self.t = 0.0
+        self.speeds = np.zeros(geometry.module_count)
+        self.peak_change = 0.0
+
+    @property
+    def pose(self):
+        """Return the pose now."""
+        return Pose2D(*self.x.tolist())
+
+    def run(self, seconds):
+        """Advance ``seconds`` in steps of DT; return the last step."""
+        step = None
+        for _ in range(max(1, round(seconds / DT))):
+            step = self.commander.update(self.pose, self.t)
+            speeds = wheel_speeds(self.geometry, self.x[2], step.u_tilde)
+            bound = self.commander.config.max_wheel_acceleration * DT
+            self.peak_change = max(self.peak_change,
+                                   float(np.max(np.abs(speeds - self.speeds))) / bound)
+            assert np.all(speeds <= self.geometry.max_wheel_speed * (1 + 1e-9))
+            self.speeds = speeds
+            self.x = self.x + DT * step.u_tilde
+            self.t += DT
+        return step
+
+
+events = st.one_of(
+    st.tuples(st.just('goal'), poses(extent=2.0)),
+    st.tuples(st.just('path'), st.lists(poses(extent=2.0), min_size=1, max_size=3)),
+    st.tuples(st.just('twist'), st.tuples(st.floats(-1, 1), st.floats(-1, 1),
+                                          st.floats(-2, 2))),
+    st.tuples(st.just('stop'), st.none()))
+
+
+@settings(max_examples=30, deadline=None)
+@given(geometries(max_modules=6), st.lists(st.tuples(events, st.floats(0.05, 1.5)),
+                                           min_size=1, max_size=5),
+       st.sampled_from(['time_optimal', 'paper']))
+def test_any_sequence_of_goals_paths_twists_and_cancels_keeps_the_limits(
+        geometry, sequence, profile):
+    config = MotionConfig(max_wheel_acceleration=20.0, motion_profile=profile,
+                          path_speed=0.3)
+    robot = Robot(geometry, MotionCommander(geometry, config, kp=4.0))
+    for (kind, value), seconds in sequence:
+        commander = robot.commander
+        if kind == 'goal':
+            commander.go_to(value, robot.pose)
+        elif kind == 'path':
+            try:
+                commander.follow_path(value, robot.pose)
+            except ValueError:
+                continue   # duplicate consecutive poses, rejected with a reason
+        elif kind == 'twist':
+            commander.set_velocity(BodyTwistCommand(*value), robot.t)
+        else:
+            commander.stop()
+        robot.run(seconds)
+    assert robot.peak_change <= 1.0 + 1e-9
+
+
+def test_time_optimal_goal_arrives_on_its_reference_to_the_millimetre():
+    geometry = SwerveGeometry.paper_robot()
+    commander = MotionCommander(geometry, MotionConfig(), kp=4.0)
+    robot = Robot(geometry, commander)
+    trajectory = commander.go_to(Pose2D(1.0, 1.0, 1.0), robot.pose)
+    # Planned within 95 % of both limits (profile_margin): slower than the 2.56 s bound,
+    # well inside the issue's 1.2 x.
+    assert 2.56 < trajectory.duration < 1.05 * 2.56
+    worst = 0.0
+    while robot.t < trajectory.duration + 0.2:
+        step = robot.run(DT)
+        worst = max(worst, float(np.max(np.abs(step.error))))
+    assert worst < 1e-3
+    assert np.allclose(robot.x, (1.0, 1.0, 1.0), atol=1e-3)
+    assert step.finished
+    assert robot.peak_change <= 1.0 + 1e-9
+
+
+def test_cmd_vel_timeout_decelerates_to_rest():
+    geometry = SwerveGeometry.paper_robot()
+    commander = MotionCommander(geometry, MotionConfig(cmd_vel_timeout=0.5), kp=4.0)
+    robot = Robot(geometry, commander)
+    commander.set_velocity(BodyTwistCommand(0.3, 0.1, 0.2), 0.0)
+    step = robot.run(0.45)
+    assert step.mode is MotionMode.VELOCITY
+    fastest = float(np.max(robot.speeds))
+    assert fastest > 3.0
+    robot.run(0.1)
+    assert commander.mode is MotionMode.STOPPING
+    # From |psi| = fastest at 20 rad/s^2: at rest within fastest / 20 s (plus one step).
+    robot.run(fastest / 20.0 + 2 * DT)
+    assert commander.mode is MotionMode.IDLE
+    assert not np.any(robot.speeds)
+
+
+def test_halt_is_immediate_and_a_twist_preempts_a_goal():
+    geometry = SwerveGeometry.paper_robot()
+    commander = MotionCommander(geometry, MotionConfig(), kp=4.0)
+    robot = Robot(geometry, commander)
+    commander.go_to(Pose2D(1.0, 1.0, 1.0), robot.pose)
+    robot.run(1.0)
+    commander.set_velocity(BodyTwistCommand(-0.2, 0.0, 0.0), robot.t)
+    assert commander.mode is MotionMode.VELOCITY and commander.goal is None
+    robot.run(0.5)
+    commander.halt()
+    step = commander.update(robot.pose, robot.t + DT)
+    assert step.mode is MotionMode.IDLE and step.at_rest
+
+
+def test_a_path_ends_at_its_last_pose():
+    geometry = SwerveGeometry.paper_robot()
+    commander = MotionCommander(geometry, MotionConfig(path_speed=0.2), kp=4.0)
+    robot = Robot(geometry, commander)
+    trajectory = commander.follow_path([(0.4, 0.0, 0.0), (0.4, 0.3, 0.5)], robot.pose)
+    assert len(trajectory.corner_times) == 1
+    robot.run(trajectory.duration + 1.0)
+    assert np.allclose(robot.x, (0.4, 0.3, 0.5), atol=1e-3)
+    with pytest.raises(ValueError, match='empty'):
+        commander.follow_path([], robot.pose)
