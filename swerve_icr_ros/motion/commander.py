@@ -8,8 +8,9 @@ wheels follow from it through u = G^-1 u_tilde (eq. 21), the slaves (eq. 5-8) an
 
 Modes: ``GOAL`` and ``PATH`` track a time-optimal reference (feed-forward plus feedback)
 planned within (1 - ``profile_margin``) of Psi_max and a_max, or for a goal with
-``motion_profile = 'paper'`` the paper's law u_tilde = k_p (x_d - x); ``VELOCITY`` follows a body twist until ``cmd_vel_timeout``; ``STOPPING`` decelerates to
-rest within the limits (cancel, timeout, arrival) and then is ``IDLE``. Only :meth:`halt`
+``motion_profile = 'paper'`` the paper's law u_tilde = k_p (x_d - x); ``VELOCITY``
+follows a body twist until ``cmd_vel_timeout``; ``STOPPING`` decelerates to rest within
+the limits (cancel, timeout, arrival) and then is ``IDLE``. Only :meth:`halt`
 (odometry lost, disable, exit) stops at once. A new goal, path or twist takes over from
 any mode, starting from the command in force, so a preemption is limited like any change.
 """
