@@ -1,4 +1,4 @@
-"""Tests of the master-slave controller: eq. 21-23 plus what a real robot needs (docs/design.md §4)."""
+"""The master-slave controller: eq. 21-23 and what a real robot needs (docs/design.md §4)."""
 
 import math
 

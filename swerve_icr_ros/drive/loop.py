@@ -154,7 +154,7 @@ class DriveLoop:
         self._update_odometry(self._inputs)
 
     def command(self, targets: Sequence[ModuleTarget], now_ns: int) -> None:
-        """Clamp and store a command (one target per module) that arrived at ``now_ns``."""
+        """Clamp and store the targets (one per module) that arrived at ``now_ns``."""
         safe = []
         for target in targets:
             target, clamped = clamp_target(target, self.geometry.max_wheel_speed)
