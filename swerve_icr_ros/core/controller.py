@@ -249,28 +249,54 @@ class MasterSlaveController:
         return (math.hypot(error[0], error[1]) <= factor * self.config.position_tolerance
                 and abs(error[2]) <= factor * self.config.yaw_tolerance)
 
-    def update(self, pose: Pose2D,
-               measured_steer_angles: Optional[Sequence[float]] = None) -> ControlOutput:
+    def control_input(self, pose: Pose2D) -> tuple:
         """
-        Run one control cycle at ``pose``: eq. 21-23, the slaves (eq. 5-8), eq. 11-12.
+        Return (state, error x_d - x, u_tilde = k_p (x_d - x)) at ``pose`` (eq. 23).
 
-        With ``measured_steer_angles`` the command is also slowed while wheels are far from
-        their angles (:func:`steer_alignment_scale`).
+        Inside the goal tolerances (with hysteresis) the state is REACHED and u_tilde zero;
+        without a goal IDLE and zero.
         """
         if not pose.is_finite():
             raise ValueError(f'pose must be finite, got {pose}')
         if self.goal is None:
-            return self.hold()
+            return ControllerState.IDLE, np.zeros(3), (0.0, 0.0, 0.0)
         error = pose_error(self.goal, pose)
         if self._goal_reached(error):
             self.state = ControllerState.REACHED
-            out = self.hold()
-            return ControlOutput(out.state, out.drive_speeds, out.steer_angles, error=error,
-                                 kp=self.kp)
+            return self.state, error, (0.0, 0.0, 0.0)
         self.state = ControllerState.TRACKING
-        geometry = self.geometry
         kp = self.kp
-        u_tilde = (kp * error[0], kp * error[1], kp * error[2])             # eq. 23
+        return self.state, error, (kp * error[0], kp * error[1], kp * error[2])   # eq. 23
+
+    def update(self, pose: Pose2D,
+               measured_steer_angles: Optional[Sequence[float]] = None) -> ControlOutput:
+        """
+        Run one control cycle of the paper's law at ``pose``: eq. 21-23, 5-8, 11-12.
+
+        With ``measured_steer_angles`` the command is also slowed while wheels are far from
+        their angles (:func:`steer_alignment_scale`).
+        """
+        state, error, u_tilde = self.control_input(pose)
+        if state is not ControllerState.TRACKING:
+            out = self.hold()
+            return ControlOutput(state, out.drive_speeds, out.steer_angles, error=error,
+                                 kp=self.kp)
+        return self.wheels(pose, u_tilde, measured_steer_angles, error)
+
+    def wheels(self, pose: Pose2D, u_tilde: Sequence[float],
+               measured_steer_angles: Optional[Sequence[float]] = None,
+               error: Optional[np.ndarray] = None,
+               state: ControllerState = ControllerState.TRACKING) -> ControlOutput:
+        """
+        Turn a state velocity u_tilde into wheel commands: eq. 21, 5-8, 11-12 and eq. 24.
+
+        u = G^-1 u_tilde gives the master, the rigid body about it the slaves, and each
+        wheel's speed and angle follow; then the uniform desaturation (eq. 24), the
+        robot-wide steer flip, the zero-speed hold and, with measured angles, the steer
+        alignment scale.
+        """
+        geometry = self.geometry
+        u_tilde = tuple(float(v) for v in u_tilde)
         u = master_input_from_twist(geometry.positions[geometry.master], pose.theta,
                                     u_tilde)                                 # eq. 21
         velocities = rigid_point_velocities(geometry.points_from_master, pose.theta,
@@ -290,9 +316,9 @@ class MasterSlaveController:
         scale = desaturation * alignment
         u_tilde = tuple(v * scale for v in u_tilde)
         return ControlOutput(
-            ControllerState.TRACKING, drive, steer, error=error, u=u * scale,
-            u_tilde=np.array(u_tilde),
+            state, drive, steer, error=np.zeros(3) if error is None else error,
+            u=u * scale, u_tilde=np.array(u_tilde),
             module_velocities=np.array([(v.real * scale, v.imag * scale) for v in velocities]),
-            kp=kp, scale=scale,
+            kp=self.kp, scale=scale,
             icr=instantaneous_center_of_rotation(pose.x, pose.y, u_tilde),
             desaturation=desaturation, alignment=alignment)
