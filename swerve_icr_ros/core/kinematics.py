@@ -332,19 +332,28 @@ class SteerAngleOptimizer:
 
     def optimize(self, speeds: Sequence[float], angles: Sequence[float]) -> tuple:
         """Return (signed drive speeds, steer angles) as arrays, for speeds >= 0 along angles."""
+        self.reversed, self._last = self._decide(speeds, angles)
+        sign = -1.0 if self.reversed else 1.0
+        return np.array([sign * float(v) for v in speeds]), np.array(self._last)
+
+    def preview(self, speeds: Sequence[float], angles: Sequence[float]) -> np.ndarray:
+        """Return the steer angles :meth:`optimize` would command, without committing."""
+        return np.array(self._decide(speeds, angles)[1])
+
+    def _decide(self, speeds: Sequence[float], angles: Sequence[float]) -> tuple:
+        """Return (reversed, steer angles): the robot-wide flip with hysteresis, and hold."""
         last = self._last
+        reversed_ = self.reversed
         moving = [float(v) >= self.hold_speed for v in speeds]
         # |wrap(d)| is the forward travel; turning the other way round needs pi - |wrap(d)|.
         travel = [abs(wrap_angle(float(a) - b))
                   for a, b, m in zip(angles, last, moving) if m]
         if travel:
             forward_travel, reverse_travel = max(travel), math.pi - min(travel)
-            current, other = ((reverse_travel, forward_travel) if self.reversed
+            current, other = ((reverse_travel, forward_travel) if reversed_
                               else (forward_travel, reverse_travel))
             if other < current - self.hysteresis:
-                self.reversed = not self.reversed
-        turn = math.pi if self.reversed else 0.0
-        self._last = [wrap_angle(float(a) + turn) if m else b
-                      for a, b, m in zip(angles, last, moving)]
-        sign = -1.0 if self.reversed else 1.0
-        return np.array([sign * float(v) for v in speeds]), np.array(self._last)
+                reversed_ = not reversed_
+        turn = math.pi if reversed_ else 0.0
+        return reversed_, [wrap_angle(float(a) + turn) if m else b
+                           for a, b, m in zip(angles, last, moving)]
