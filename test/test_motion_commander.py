@@ -13,7 +13,11 @@ import numpy as np
 import pytest
 from strategies import geometries, poses
 
-from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.controller import pose_error, steer_alignment_scale
+from swerve_icr_ros.core.kinematics import (
+    master_input_from_twist, rigid_point_velocities, SteerAngleOptimizer, SwerveGeometry,
+    wheel_commands)
+from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
 from swerve_icr_ros.core.se2 import Pose2D
 from swerve_icr_ros.motion.commander import MotionCommander, MotionMode
 from swerve_icr_ros.motion.config import MotionConfig
@@ -79,8 +83,8 @@ events = st.one_of(
 def test_any_sequence_of_goals_paths_twists_and_cancels_keeps_the_limits(
         geometry, sequence, profile):
     config = MotionConfig(max_wheel_acceleration=20.0, motion_profile=profile,
-                          path_speed=0.3)
-    robot = Robot(geometry, MotionCommander(geometry, config, kp=4.0))
+                          path_speed=0.3, feedforward_lead=0.0)
+    robot = Robot(geometry, MotionCommander(geometry, config, paper_kp=4.0))
     for (kind, value), seconds in sequence:
         commander = robot.commander
         if kind == 'goal':
@@ -100,7 +104,7 @@ def test_any_sequence_of_goals_paths_twists_and_cancels_keeps_the_limits(
 
 def test_time_optimal_goal_arrives_on_its_reference_to_the_millimetre():
     geometry = SwerveGeometry.paper_robot()
-    commander = MotionCommander(geometry, MotionConfig(), kp=4.0)
+    commander = MotionCommander(geometry, MotionConfig(feedforward_lead=0.0))
     robot = Robot(geometry, commander)
     trajectory = commander.go_to(Pose2D(1.0, 1.0, 1.0), robot.pose)
     # Planned within 95 % of both limits (profile_margin): slower than the 2.56 s bound,
@@ -118,7 +122,7 @@ def test_time_optimal_goal_arrives_on_its_reference_to_the_millimetre():
 
 def test_cmd_vel_timeout_decelerates_to_rest():
     geometry = SwerveGeometry.paper_robot()
-    commander = MotionCommander(geometry, MotionConfig(cmd_vel_timeout=0.5), kp=4.0)
+    commander = MotionCommander(geometry, MotionConfig(cmd_vel_timeout=0.5))
     robot = Robot(geometry, commander)
     commander.set_velocity(BodyTwistCommand(0.3, 0.1, 0.2), 0.0)
     step = robot.run(0.45)
@@ -135,7 +139,7 @@ def test_cmd_vel_timeout_decelerates_to_rest():
 
 def test_halt_is_immediate_and_a_twist_preempts_a_goal():
     geometry = SwerveGeometry.paper_robot()
-    commander = MotionCommander(geometry, MotionConfig(), kp=4.0)
+    commander = MotionCommander(geometry, MotionConfig(feedforward_lead=0.0))
     robot = Robot(geometry, commander)
     commander.go_to(Pose2D(1.0, 1.0, 1.0), robot.pose)
     robot.run(1.0)
@@ -149,7 +153,7 @@ def test_halt_is_immediate_and_a_twist_preempts_a_goal():
 
 def test_a_path_ends_at_its_last_pose():
     geometry = SwerveGeometry.paper_robot()
-    commander = MotionCommander(geometry, MotionConfig(path_speed=0.2), kp=4.0)
+    commander = MotionCommander(geometry, MotionConfig(path_speed=0.2, feedforward_lead=0.0))
     robot = Robot(geometry, commander)
     trajectory = commander.follow_path([(0.4, 0.0, 0.0), (0.4, 0.3, 0.5)], robot.pose)
     assert len(trajectory.corner_times) == 1
@@ -157,3 +161,37 @@ def test_a_path_ends_at_its_last_pose():
     assert np.allclose(robot.x, (0.4, 0.3, 0.5), atol=1e-3)
     with pytest.raises(ValueError, match='empty'):
         commander.follow_path([], robot.pose)
+
+
+def test_through_the_plant_with_lags_the_commands_keep_the_limits_and_arrive():
+    """
+    The paper's goal through the core plant (steer 0.05 s and 6 rad/s, drive 0.1 s).
+
+    Wheels from u_tilde by eq. 21, 5-8, 11-12 and the robot-wide steer flip; the
+    alignment scale of each cycle goes into the next. Every command keeps Psi_max and
+    a_max * dt between consecutive commands; the robot ends within 1 mm and 1 mrad.
+    """
+    geometry = SwerveGeometry.paper_robot()
+    commander = MotionCommander(geometry, MotionConfig())
+    plant = SwervePlant(geometry, PlantConfig())
+    steering = SteerAngleOptimizer(geometry.module_count)
+    commander.go_to(Pose2D(1.0, 1.0, 1.0), plant.pose)
+    alignment, previous = 1.0, np.zeros(geometry.module_count)
+    for k in range(int(6.0 / DT)):
+        pose = plant.pose
+        step = commander.update(pose, k * DT, alignment)
+        u = master_input_from_twist(geometry.positions[geometry.master], pose.theta,
+                                    step.u_tilde)
+        velocities = rigid_point_velocities(geometry.points_from_master, pose.theta,
+                                            complex(u[0], u[1]), u[2])
+        speeds, angles = wheel_commands(velocities, pose.theta, geometry.wheel_radius)
+        drive, steer = steering.optimize(speeds, angles)
+        alignment = steer_alignment_scale(steer, plant.steer_angles,
+                                          np.array(speeds) >= steering.hold_speed)
+        assert np.all(np.abs(drive) <= geometry.max_wheel_speed * (1 + 1e-9))
+        assert np.all(np.abs(np.abs(drive) - previous) <= 20.0 * DT * (1 + 1e-9))
+        previous = np.abs(drive)
+        plant.command(steer, drive)
+        plant.step(DT)
+    error = pose_error(Pose2D(1.0, 1.0, 1.0), plant.pose)
+    assert math.hypot(error[0], error[1]) <= 1e-3 and abs(error[2]) <= 1e-3

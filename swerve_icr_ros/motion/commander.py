@@ -68,13 +68,20 @@ class MotionCommander:
     """Goals, paths and velocity commands, acceleration-limited, for one robot (no ROS)."""
 
     def __init__(self, geometry: SwerveGeometry, config: MotionConfig = MotionConfig(),
-                 kp: float = 4.0, samples: int = 500):
-        """Start idle at rest; ``kp`` (1/s) is the feedback gain about the reference."""
-        if not (math.isfinite(kp) and kp > 0.0):
-            raise ValueError(f'kp must be a finite number > 0 (1/s), got {kp}')
+                 paper_kp: float = 0.4714, samples: int = 500):
+        """
+        Start idle at rest.
+
+        The gain about a planned reference is ``config.tracking_kp``; ``paper_kp`` (1/s)
+        is the gain of the paper's law (``motion_profile = 'paper'``), eq. 23.
+        """
+        if not (math.isfinite(paper_kp) and paper_kp > 0.0):
+            raise ValueError(f'paper_kp must be a finite number > 0 (1/s), got {paper_kp}')
         self.geometry = geometry
         self.config = config
-        self.kp = float(kp)
+        self.kp = config.tracking_kp
+        self.paper_kp = float(paper_kp)
+        self.lead = config.feedforward_lead
         self.limiter = ChassisAccelerationLimiter(geometry, config.max_wheel_acceleration)
         # The reference uses (1 - margin) of both limits; the feedback has the rest.
         share = 1.0 - config.profile_margin
@@ -106,7 +113,7 @@ class MotionCommander:
             self.tracker = None
             return None
         trajectory = self._goal_planner.plan_goal(pose.as_array(), goal.as_array())
-        self.tracker = ReferenceTracker(trajectory, self.kp)
+        self.tracker = ReferenceTracker(trajectory, self.kp, self.lead)
         return trajectory
 
     def follow_path(self, poses: Sequence, pose: Pose2D) -> Trajectory:
@@ -116,7 +123,7 @@ class MotionCommander:
         end = trajectory.end
         self.goal = Pose2D(float(end[0]), float(end[1]), float(end[2]))
         self.twist = None
-        self.tracker = ReferenceTracker(trajectory, self.kp)
+        self.tracker = ReferenceTracker(trajectory, self.kp, self.lead)
         self.mode = MotionMode.PATH
         return trajectory
 
@@ -151,12 +158,12 @@ class MotionCommander:
         if self.mode in (MotionMode.GOAL, MotionMode.PATH):
             if self.tracker is None:   # the paper's law, eq. 23
                 error = pose_error(self.goal, pose)
-                return self.kp * error * alignment, self.goal.as_array(), error, True
+                return self.paper_kp * error * alignment, self.goal.as_array(), error, True
             # The reference advances at the rate alignment, so its velocity (feed-forward)
-            # is already slowed; the feedback is slowed alike.
+            # is slowed; the feedback is not, so the wheels keep pointing where the
+            # reference is and the steers go on turning there.
             step = self.tracker.update(pose, stamp, rate=alignment)
-            desired = step.reference_velocity + alignment * self.kp * step.error
-            return desired, step.reference, step.error, step.finished
+            return step.u_tilde, step.reference, step.error, step.finished
         return np.zeros(3), None, None, False
 
     def update(self, pose: Pose2D, stamp: float, alignment: float = 1.0) -> MotionStep:
@@ -164,8 +171,9 @@ class MotionCommander:
         Return the command for the odometry ``pose`` stamped ``stamp`` (s).
 
         ``alignment`` in [0, 1] is the steer-alignment scale of the last cycle: it slows
-        the desired command and the reference alike, before the limits, so the commanded
-        wheel speeds keep the acceleration bound (scaling the wheels afterwards would not).
+        the reference (goal, path) or scales the desired command (paper law, velocity)
+        before the limits, so the commanded wheel speeds keep the acceleration bound
+        (scaling the wheels afterwards would not).
         """
         if not (pose.is_finite() and math.isfinite(stamp)):
             raise ValueError(f'pose and stamp must be finite, got {pose}, {stamp}')

@@ -34,6 +34,13 @@ class MotionConfig:
         0.05, 'share of Psi_max and max_wheel_acceleration the planned reference leaves '
         'to the feedback (without it the limits clip the feedback and the robot lags)',
         low=0.0, high=0.5)
+    tracking_kp: float = parameter(
+        5.0, 'feedback gain about the planned reference (time_optimal goals and paths); '
+        'the error decays as exp(-k_p t)', unit='1/s', low=0.01, high=100.0, read_only=False)
+    feedforward_lead: float = parameter(
+        0.1, 'feed-forward taken this far ahead on the reference, for drives that lag '
+        'their command by about this time constant', unit='s', low=0.0, high=1.0,
+        read_only=False)
     cmd_vel_timeout: float = parameter(
         0.5, 'no cmd_vel for this long -> decelerate to rest', unit='s', low=0.01,
         high=60.0)

@@ -89,8 +89,16 @@ class ReferenceTracker:
     period is constant, instead of lagging by about dt/2 of the reference's motion.
     """
 
-    def __init__(self, trajectory: Trajectory, kp: float):
-        """Start at reference time 0; the first :meth:`update` fixes the clock's origin."""
+    def __init__(self, trajectory: Trajectory, kp: float, lead: float = 0.0):
+        """
+        Start at reference time 0; the first :meth:`update` fixes the clock's origin.
+
+        ``lead`` (s) takes the feed-forward that much ahead on the reference, for drives
+        that follow their command with a lag of about that time constant.
+        """
+        if not (math.isfinite(lead) and lead >= 0.0):
+            raise ValueError(f'lead must be a finite number >= 0 (s), got {lead}')
+        self.lead = float(lead)
         if not (math.isfinite(kp) and kp > 0.0):
             raise ValueError(f'kp must be a finite number > 0 (1/s), got {kp}')
         self.trajectory = trajectory
@@ -118,15 +126,19 @@ class ReferenceTracker:
             self._last_stamp = stamp
         reference, velocity = self.trajectory.sample(self.time)
         if self.period is None:
+            _, velocity = self.trajectory.sample(min(self.time + self.lead,
+                                                     self.trajectory.duration))
             velocity = velocity * rate
         else:
             # The command is held until the next odometry, one period on: feed forward the
             # reference's mean velocity over that period, so the held command moves the
             # robot exactly as far as the reference goes.
-            ahead, _ = self.trajectory.sample(min(self.time + self.period * rate,
-                                                  self.trajectory.duration))
-            velocity = np.append(ahead[:2] - reference[:2],
-                                 wrap_angle(float(ahead[2] - reference[2]))) / self.period
+            end = self.trajectory.duration
+            start, _ = self.trajectory.sample(min(self.time + self.lead, end))
+            ahead, _ = self.trajectory.sample(min(self.time + self.lead + self.period * rate,
+                                                  end))
+            velocity = np.append(ahead[:2] - start[:2],
+                                 wrap_angle(float(ahead[2] - start[2]))) / self.period
         error = pose_error(Pose2D(*reference.tolist()), pose)
         return TrackingStep(velocity + self.kp * error, reference, velocity, error,
                             self.time, self.finished)
