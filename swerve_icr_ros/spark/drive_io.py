@@ -33,15 +33,13 @@ from swerve_icr_ros.spark import units
 from swerve_icr_ros.spark.backend import MotorControllerBackend
 from swerve_icr_ros.spark.bus_load import estimate_bus_load
 from swerve_icr_ros.spark.config import CanBusConfig, SparkDriveConfig, SparkModule
-from swerve_icr_ros.spark.health import (bus_status, device_problem, device_status,
-                                         PlausibilityCheck)
+from swerve_icr_ros.spark.health import DriveHealth, PlausibilityCheck
 from swerve_icr_ros.spark.spark_max import SparkMaxBackend
 from swerve_icr_ros.spark.startup import SparkStartupError, StartupSequence
 from swerve_icr_ros.spark.supervision import Device, Supervisor
 
 __all__ = ['SparkDriveIO', 'SparkStartupError']
 LOG = logging.getLogger(__name__)
-TROUBLE_MEMORY = 1.0  # s a bus error keeps the bus status at WARN
 
 
 class SparkDriveIO(DriveIO):
@@ -85,10 +83,11 @@ class SparkDriveIO(DriveIO):
                                       self._log)
         self._states = self._supervisor.states
         backend.set_status_check(PlausibilityCheck(config, self._devices, self._since))
+        self._health = DriveHealth(backend, config, self._devices, self._states,
+                                   self._supervisor.lock, bus.name, self._startup.firmware)
         self._steer_setpoints: List[Optional[float]] = [None] * len(self._modules)
         self._clamped = self._non_finite = 0
         self._write_error: Optional[str] = None
-        self._troubles = (0, -math.inf)  # (error count, time it last grew)
         self._closed = False
         self._start_thread: Optional[int] = None  # ident of the thread inside start()
         self._start_done = threading.Event()
@@ -103,7 +102,11 @@ class SparkDriveIO(DriveIO):
         except (can.CanError, OSError, ValueError, ImportError) as error:
             raise RuntimeError(f'cannot open CAN bus {bus.name}: {error} (is the interface '
                                'up? see the README, "Real set-up")') from error
-        return cls.on_bus(can_bus, modules, config, bus=bus, owned_bus=can_bus, **kwargs)
+        try:
+            return cls.on_bus(can_bus, modules, config, bus=bus, owned_bus=can_bus, **kwargs)
+        except BaseException:
+            can_bus.shutdown()
+            raise
 
     @classmethod
     def on_bus(cls, can_bus: can.BusABC, modules: Sequence[SparkModule],
@@ -111,7 +114,11 @@ class SparkDriveIO(DriveIO):
         """Return an IO with a SPARK MAX backend on the python-can bus ``can_bus``."""
         ids = [i for m in modules for i in (m.drive_id, m.steer_id)]
         backend = SparkMaxBackend(can_bus, ids, response_timeout=config.response_timeout)
-        return cls(backend, modules, config, **kwargs)
+        try:
+            return cls(backend, modules, config, **kwargs)
+        except BaseException:
+            backend.close()
+            raise
 
     @property
     def module_count(self) -> int:
@@ -216,7 +223,7 @@ class SparkDriveIO(DriveIO):
         self._supervisor.note_write()
         now = time.monotonic()
         ready = self._write_error is None and all(
-            p is None for _, p in self._problems(now))
+            p is None for p in self._health.problems(now).values())
         with self._supervisor.lock:
             configured = {i for i, s in self._states.items() if s.configured}
         stopped = not (ready and self._supervisor.enabled)
@@ -247,12 +254,6 @@ class SparkDriveIO(DriveIO):
 
     # -- read ----------------------------------------------------------------------------
 
-    def _problems(self, now: float):
-        with self._supervisor.lock:
-            return [(d, device_problem(d, self._backend.feedback(d.can_id),
-                                       self._states[d.can_id], self._config, now))
-                    for d in self._devices]
-
     def read(self) -> DriveInputs:
         """
         Return a measurement per module and a status per SPARK and for the bus.
@@ -262,12 +263,15 @@ class SparkDriveIO(DriveIO):
         data is never passed on as a measurement.
         """
         now = time.monotonic()
-        problems = {d.can_id: p for d, p in self._problems(now)}
+        problems = self._health.problems(now)
         measurements = tuple(self._measure(m, problems, now) for m in self._modules)
-        statuses = [self._device_status(d, problems[d.can_id], now) for d in self._devices]
-        bus = self._bus_status(now)
-        statuses.append(bus)
-        ready = all(p is None for p in problems.values()) and bus.level < ERROR
+        faults = [f for f in (self._supervisor.heartbeat_error, self._write_error) if f]
+        statuses = self._health.statuses(problems, now, faults, self.bus_load(), extra=(
+            ('enabled', str(self._supervisor.enabled).lower()),
+            ('drive_setpoints_clamped', str(self._clamped)),
+            ('drive_setpoints_non_finite', str(self._non_finite))))
+        ready = (all(p is None for p in problems.values())
+                 and all(s.level < ERROR for s in statuses))
         return DriveInputs(modules=measurements, devices=tuple(statuses), ready=ready)
 
     def _measure(self, module: SparkModule, problems: dict, now: float) -> ModuleMeasurement:
@@ -278,22 +282,3 @@ class SparkDriveIO(DriveIO):
             position = units.drive_position(drive, self._states[module.drive_id])
         return units.module_measurement(module, drive, self._backend.feedback(module.steer_id),
                                         position, self._config.status_timeout, now)
-
-    def _device_status(self, device: Device, problem: Optional[str], now: float):
-        with self._supervisor.lock:
-            state = self._states[device.can_id]
-            return device_status(device, self._backend.feedback(device.can_id), state,
-                                 problem, self._startup.firmware.get(device.can_id),
-                                 f'{self._bus.name} SPARK MAX {device.can_id}', now)
-
-    def _bus_status(self, now: float):
-        counters = self._backend.counters()
-        errors = counters.send_errors + counters.receive_errors + counters.malformed
-        if errors != self._troubles[0]:
-            self._troubles = (errors, now)
-        faults = [f for f in (self._supervisor.heartbeat_error, self._write_error) if f]
-        return bus_status(self._bus.name, counters, now - self._troubles[1] <= TROUBLE_MEMORY,
-                          faults, self.bus_load(), extra=(
-                              ('enabled', str(self._supervisor.enabled).lower()),
-                              ('drive_setpoints_clamped', str(self._clamped)),
-                              ('drive_setpoints_non_finite', str(self._non_finite))))

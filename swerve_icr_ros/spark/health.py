@@ -22,7 +22,7 @@ allows in that time.
 """
 
 import math
-from typing import Callable, Optional
+from typing import Callable, Dict, Optional
 
 from swerve_icr_ros.drive.interface import DeviceStatus, ERROR, OK, WARN
 from swerve_icr_ros.spark import protocol
@@ -30,6 +30,7 @@ from swerve_icr_ros.spark.backend import BusCounters, DeviceFeedback
 from swerve_icr_ros.spark.config import SparkDriveConfig, TWO_PI
 from swerve_icr_ros.spark.supervision import Device, DeviceState, REQUIRED_FRAMES
 
+TROUBLE_MEMORY = 1.0  # s a bus error keeps the bus status at WARN
 POSITION_SLACK = 0.05  # rad: float32 at 1e4 rad, a few encoder counts, ADC steps
 ANALOG_RANGE = (-0.1, TWO_PI + 0.3)  # rad a steer's absolute sensor can report
 
@@ -183,3 +184,48 @@ def bus_status(name: str, counters: BusCounters, troubles: bool, faults, load,
         *extra)
     return DeviceStatus(name='can_bus', level=level, message=message, values=values,
                         hardware_id=name)
+
+
+class DriveHealth:
+    """
+    The health of every device of one drive and of its bus, from the backend's feedback.
+
+    ``states`` and ``lock`` are the supervisor's; ``firmware`` maps CAN ids to the
+    versions read at start.
+    """
+
+    def __init__(self, backend, config: SparkDriveConfig, devices, states, lock,
+                 bus_name: str, firmware: Dict[int, object]):
+        """Watch ``devices`` on ``backend``."""
+        self._backend = backend
+        self._config = config
+        self._devices = tuple(devices)
+        self._states = states
+        self._lock = lock
+        self._bus_name = bus_name
+        self._firmware = firmware
+        self._troubles = (0, -math.inf)  # (error count, time it last grew)
+
+    def problems(self, now: float) -> Dict[int, Optional[str]]:
+        """Return {CAN id: why the device is unusable, or None}."""
+        with self._lock:
+            return {d.can_id: device_problem(d, self._backend.feedback(d.can_id),
+                                             self._states[d.can_id], self._config, now)
+                    for d in self._devices}
+
+    def statuses(self, problems: Dict[int, Optional[str]], now: float, faults, load,
+                 extra=()) -> list:
+        """Return a :class:`DeviceStatus` per device, then the bus's (see bus_status)."""
+        with self._lock:
+            statuses = [device_status(d, self._backend.feedback(d.can_id),
+                                      self._states[d.can_id], problems[d.can_id],
+                                      self._firmware.get(d.can_id),
+                                      f'{self._bus_name} SPARK MAX {d.can_id}', now)
+                        for d in self._devices]
+        counters = self._backend.counters()
+        errors = counters.send_errors + counters.receive_errors + counters.malformed
+        if errors != self._troubles[0]:
+            self._troubles = (errors, now)
+        troubled = now - self._troubles[1] <= TROUBLE_MEMORY
+        statuses.append(bus_status(self._bus_name, counters, troubled, faults, load, extra))
+        return statuses
