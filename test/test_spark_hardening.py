@@ -190,6 +190,8 @@ def test_a_bus_raising_an_unexpected_exception_is_reported_and_nothing_dies_sile
         assert bus.level == ERROR and 'RuntimeError' in bus.message
         assert 'heartbeat stopped' in bus.message
         assert not rig.emulator.state(1).enabled  # no heartbeat reaches it any more
+        rig.io.set_enabled(False)  # must not raise on the broken bus either
+        assert not rig.io.read().ready
         assert not uncaught
         rig.io_bus.broken = False
         rig.io.set_enabled(True)  # a new heartbeat thread
