@@ -243,7 +243,7 @@ class MasterSlaveController:
         return ControlOutput(self.state, np.zeros(n), self.steering.last_angles.copy(),
                              kp=self.kp)
 
-    def _goal_reached(self, error: np.ndarray) -> bool:
+    def goal_reached(self, error: np.ndarray) -> bool:
         """Apply the tolerances, with a factor-two hysteresis once reached."""
         factor = 2.0 if self.state is ControllerState.REACHED else 1.0
         return (math.hypot(error[0], error[1]) <= factor * self.config.position_tolerance
@@ -261,7 +261,7 @@ class MasterSlaveController:
         if self.goal is None:
             return ControllerState.IDLE, np.zeros(3), (0.0, 0.0, 0.0)
         error = pose_error(self.goal, pose)
-        if self._goal_reached(error):
+        if self.goal_reached(error):
             self.state = ControllerState.REACHED
             return self.state, error, (0.0, 0.0, 0.0)
         self.state = ControllerState.TRACKING

@@ -1,7 +1,7 @@
 """
 The ``swerve_controller`` node: odometry in, the master-slave wheel commands out.
 
-A thin adapter over :class:`~swerve_icr_ros.core.commander.Commander` (which checks goals
+A thin adapter over :class:`~swerve_icr_ros.motion.supervisor.Supervisor` (which checks goals
 and odometry and keeps each goal's status) and the
 :class:`~swerve_icr_ros.core.controller.MasterSlaveController`. Every odometry message is
 answered at once by one ``module_commands`` message with the same header stamp, so a
@@ -37,12 +37,12 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from swerve_icr_ros.core.commander import Commander, CommanderConfig, GoalStatus
 from swerve_icr_ros.core.controller import (ControllerConfig, ControllerState,
                                             MasterSlaveController)
 from swerve_icr_ros.core.frames import FramesConfig
 from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.core.parameters import check_ranges, parameter, parameter_specs
+from swerve_icr_ros.motion.supervisor import GoalStatus, Supervisor, SupervisorConfig
 from swerve_icr_ros.nodes.ros_common import (
     coerce, declare_configs, diagnostic_status, module_commands_message, OK,
     pose_from_message, run_node, stamp_key, stamp_ns, WARN)
@@ -80,7 +80,7 @@ class ControllerNode(Node):
 
     #: The config classes whose fields are this node's parameters, in declaration order.
     CONFIGS = (GeometryConfig, FramesConfig, ControllerNodeConfig, ControllerConfig,
-               CommanderConfig)
+               SupervisorConfig)
 
     def __init__(self, **kwargs):
         """Declare and validate the parameters (ValueError naming one), then wire topics."""
@@ -90,8 +90,8 @@ class ControllerNode(Node):
         self.frames = configs[FramesConfig]
         self.timing = configs[ControllerNodeConfig]
         controller = MasterSlaveController(self.geometry, configs[ControllerConfig])
-        self.commander = Commander(controller, configs[CommanderConfig],
-                                   self.frames.odom_frame)
+        self.supervisor = Supervisor(controller, configs[SupervisorConfig],
+                                     self.frames.odom_frame)
         self.controller = controller
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._steer_index = {self.geometry.steer_joint(i): i
@@ -140,7 +140,7 @@ class ControllerNode(Node):
         q = msg.pose.orientation
         if not math.isfinite(msg.pose.position.z):
             goal = dataclasses.replace(goal, x=math.nan)
-        record = self.commander.submit_goal(
+        record = self.supervisor.submit_goal(
             goal, msg.header.frame_id, stamp_ns(msg.header.stamp),
             self.get_clock().now().nanoseconds, math.hypot(q.x, q.y, q.z, q.w))
         self._goal_stamp = key[0]
@@ -156,7 +156,7 @@ class ControllerNode(Node):
 
     def _on_cancel(self, request, response):
         """Drop the goal and stop; CANCELED."""
-        response.success = self.commander.cancel()
+        response.success = self.supervisor.cancel()
         response.message = 'canceled' if response.success else 'nothing to cancel'
         self.get_logger().info(f'cancel: {response.message}')
         self._publish_status_changes()
@@ -178,13 +178,13 @@ class ControllerNode(Node):
     def _on_odometry(self, msg: Odometry) -> None:
         """Answer one odometry message with one module_commands message (same stamp)."""
         pose = pose_from_message(msg.pose.pose)
-        problem = self.commander.odometry_problem(pose, msg.header.frame_id)
+        problem = self.supervisor.odometry_problem(pose, msg.header.frame_id)
         if problem:
-            self.commander.rejected_odometry += 1
+            self.supervisor.rejected_odometry += 1
             self.get_logger().warn(f'rejected odometry: {problem}', throttle_duration_sec=1.0)
             return
         now = self.steady.now().nanoseconds
-        if not self.commander.odometry_valid and self._last_odom_ns is not None:
+        if not self.supervisor.odometry_valid and self._last_odom_ns is not None:
             self.get_logger().info('odometry is back: stopped until a new goal')
         self._last_odom_ns, self._last_odom_stamp = now, msg.header.stamp
         measured = self._fresh_steer_angles(now)
@@ -192,8 +192,8 @@ class ControllerNode(Node):
             self.controller.steering.reset(measured)   # hold the wheels where they are
         self._alignment_active = (self.controller.config.steer_alignment
                                   and measured is not None)
-        output = self.commander.update(pose, stamp_ns(msg.header.stamp),
-                                       measured if self._alignment_active else None)
+        output = self.supervisor.update(pose, stamp_ns(msg.header.stamp),
+                                         measured if self._alignment_active else None)
         self.command_pub.publish(module_commands_message(
             self.geometry, msg.header.stamp, output.steer_angles, output.drive_speeds))
         if output.icr is not None:
@@ -228,7 +228,7 @@ class ControllerNode(Node):
 
     def _publish_status_changes(self) -> None:
         """Publish the newest goal record on ~/goal_status and log aborts with their reason."""
-        changes = self.commander.changes()
+        changes = self.supervisor.changes()
         for record in changes:
             if record.status is GoalStatus.ABORTED and record.reason.startswith('rejected'):
                 continue  # logged where it was judged
@@ -249,10 +249,10 @@ class ControllerNode(Node):
         stale = (self._last_odom_ns is None
                  or now - self._last_odom_ns > self.timing.odom_timeout * 1e9)
         if stale:
-            if self.commander.odometry_valid:
+            if self.supervisor.odometry_valid:
                 self.get_logger().warn(f'no odometry for {self.timing.odom_timeout:g} s: '
                                        'zero drive, steer held, goal aborted')
-            self.commander.odometry_lost()
+            self.supervisor.odometry_lost()
             self._publish_status_changes()
             self.publish_stop()
         period_ns = (self.timing.diagnostics_period or self.watchdog_period) * 1e9
@@ -276,8 +276,8 @@ class ControllerNode(Node):
     def _publish_diagnostics(self, now: int) -> None:
         """Publish the state, error, k_p, scales, master input u and the goal's fate."""
         self._last_diagnostics_ns = now
-        out, goal, record = self._output, self.controller.goal, self.commander.record
-        if not self.commander.odometry_valid and self._last_odom_ns is not None:
+        out, goal, record = self._output, self.controller.goal, self.supervisor.record
+        if not self.supervisor.odometry_valid and self._last_odom_ns is not None:
             level, state = WARN, 'odometry lost'
             message = (f'no valid odometry for > {self.timing.odom_timeout:g} s on '
                        f'{self.resolve_topic_name("odom")}: stopped')
@@ -306,7 +306,7 @@ class ControllerNode(Node):
             'steer_alignment': ('active' if self._alignment_active
                                 else 'on, no joint_states'
                                 if self.controller.config.steer_alignment else 'off'),
-            'rejected_odometry': self.commander.rejected_odometry,
+            'rejected_odometry': self.supervisor.rejected_odometry,
         }
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
@@ -342,7 +342,7 @@ class ControllerNode(Node):
 
     def on_shutdown(self) -> None:
         """Stop the robot before the node goes: zero drive, the goal canceled."""
-        self.commander.cancel()
+        self.supervisor.cancel()
         self._publish_status_changes()
         for _ in range(3):   # the hardware must not wait for its command timeout
             self.publish_stop()

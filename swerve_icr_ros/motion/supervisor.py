@@ -1,7 +1,7 @@
 """
 What the robot is asked to do, whether it may, and how each request ends (no ROS).
 
-The :class:`Commander` stands between the requests a controller node receives (a goal
+The :class:`Supervisor` stands between the requests a controller node receives (a goal
 pose, a cancel) and the master-slave controller. It checks every request before it can move
 the robot, and every odometry message before the controller sees it, and it keeps one
 :class:`GoalRecord` per request whose status follows action_msgs' GoalStatus:
@@ -52,7 +52,7 @@ TERMINAL = (GoalStatus.SUCCEEDED, GoalStatus.CANCELED, GoalStatus.ABORTED)
 
 
 @dataclass(frozen=True)
-class CommanderConfig:
+class SupervisorConfig:
     """Which requests and which odometry the controller trusts."""
 
     goal_max_age: float = parameter(
@@ -107,10 +107,10 @@ def max_body_rates(geometry) -> tuple:
     return v + omega * float(np.min(np.linalg.norm(p, axis=1))), omega
 
 
-class Commander:
+class Supervisor:
     """Checks requests and odometry, runs the controller, and keeps each request's status."""
 
-    def __init__(self, controller: MasterSlaveController, config: CommanderConfig,
+    def __init__(self, controller: MasterSlaveController, config: SupervisorConfig,
                  odom_frame: str):
         """Start with no request and no odometry: the robot holds still."""
         self.controller = controller
