@@ -193,7 +193,7 @@ class ControllerNode(Node):
         self._alignment_active = (self.controller.config.steer_alignment
                                   and measured is not None)
         output = self.supervisor.update(pose, stamp_ns(msg.header.stamp),
-                                         measured if self._alignment_active else None)
+                                        measured if self._alignment_active else None)
         self.command_pub.publish(module_commands_message(
             self.geometry, msg.header.stamp, output.steer_angles, output.drive_speeds))
         if output.icr is not None:
