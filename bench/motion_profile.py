@@ -1,19 +1,29 @@
 """
-Planning time of the time-optimal profile, against the budget of goal acceptance.
+Planning time of the time-optimal profile, and the paper's goal through the lagging plant.
 
 A goal (the paper's line, (0, 0, 0) -> (1, 1, 1)) and a 10-waypoint path are planned with
 the paper's robot and a_max = 20 rad/s^2; the acceleration limiter's cycle is timed too.
 Reported as ratios: to the 50 ms a node may spend at goal acceptance, and to one
-controller cycle (MasterSlaveController.update) measured in the same run.
+controller cycle (MasterSlaveController.update) measured in the same run. Then the
+MotionCommander drives the core plant (default lags: steer 0.05 s and 6 rad/s, drive
+0.1 s) at 100 Hz, without ROS: time until the pose stays within 1 mm and 1 mrad, its ratio
+to the time-optimal bound, overshoot along the line, peak |psi| and peak |d psi/dt|.
 """
 
+import math
 import timeit
 
 import numpy as np
 
-from swerve_icr_ros.core.controller import ControllerConfig, MasterSlaveController
-from swerve_icr_ros.core.kinematics import SwerveGeometry
+from swerve_icr_ros.core.controller import (
+    ControllerConfig, MasterSlaveController, pose_error, steer_alignment_scale)
+from swerve_icr_ros.core.kinematics import (
+    master_input_from_twist, rigid_point_velocities, SteerAngleOptimizer, SwerveGeometry,
+    wheel_commands)
+from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
 from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.motion.commander import MotionCommander
+from swerve_icr_ros.motion.config import MotionConfig
 from swerve_icr_ros.motion.limits import ChassisAccelerationLimiter
 from swerve_icr_ros.motion.time_optimal import TimeOptimalPlanner
 
@@ -22,6 +32,39 @@ BUDGET_MS = 50.0
 
 def _best_ms(fn, number, repeat=5):
     return 1e3 * min(timeit.repeat(fn, number=number, repeat=repeat)) / number
+
+
+def _through_plant(geometry, profile, seconds=12.0, dt=0.01):
+    """Return (settle s, overshoot mm, peak |psi|, peak |d psi/dt|) of the paper's goal."""
+    goal = Pose2D(1.0, 1.0, 1.0)
+    commander = MotionCommander(geometry, MotionConfig(motion_profile=profile))
+    plant = SwervePlant(geometry, PlantConfig())
+    steering = SteerAngleOptimizer(geometry.module_count)
+    commander.go_to(goal, plant.pose)
+    direction = goal.as_array() / np.linalg.norm(goal.as_array())
+    alignment, previous, peak_rate, peak_speed = 1.0, np.zeros(4), 0.0, 0.0
+    overshoot, settle = 0.0, None
+    for k in range(int(seconds / dt)):
+        pose = plant.pose
+        step = commander.update(pose, k * dt, alignment)
+        u = master_input_from_twist(geometry.positions[geometry.master], pose.theta,
+                                    step.u_tilde)
+        velocities = rigid_point_velocities(geometry.points_from_master, pose.theta,
+                                            complex(u[0], u[1]), u[2])
+        speeds, angles = wheel_commands(velocities, pose.theta, geometry.wheel_radius)
+        drive, steer = steering.optimize(speeds, angles)
+        alignment = steer_alignment_scale(steer, plant.steer_angles,
+                                          np.array(speeds) >= steering.hold_speed)
+        peak_speed = max(peak_speed, float(np.max(np.abs(drive))))
+        peak_rate = max(peak_rate, float(np.max(np.abs(np.abs(drive) - previous))) / dt)
+        previous = np.abs(drive)
+        plant.command(steer, drive)
+        plant.step(dt)
+        error = pose_error(goal, plant.pose)
+        overshoot = max(overshoot, -float(np.dot(error, direction)))
+        inside = math.hypot(error[0], error[1]) <= 1e-3 and abs(error[2]) <= 1e-3
+        settle = (settle if settle is not None else (k + 1) * dt) if inside else None
+    return settle, 1e3 * overshoot, peak_speed, peak_rate
 
 
 def run() -> str:
@@ -52,7 +95,16 @@ def run() -> str:
         f'= {limit_ms / cycle_ms:6.2f} x one controller cycle ({1e3 * cycle_ms:.1f} us)',
         f'  paper line, time-optimal duration     : {without_a:8.3f} s under Psi_max alone, '
         f'{with_a:.3f} s with a_max (issue: 2.06 s, 2.56 s)',
+        'Paper goal through the core plant (lags: steer 0.05 s, 6 rad/s; drive 0.1 s), '
+        'MotionCommander defaults',
     ]
+    for profile in ('time_optimal', 'paper'):
+        settle, overshoot, peak_speed, peak_rate = _through_plant(geometry, profile)
+        settled = (f'{settle:6.2f} s = {settle / with_a:5.2f} x the bound'
+                   if settle is not None else '  not within 12 s')
+        lines.append(f'  {profile:12s}: within 1 mm / 1 mrad from {settled}, overshoot '
+                     f'{overshoot:5.2f} mm, peak |psi| {peak_speed:5.2f} rad/s, '
+                     f'peak |d psi/dt| {peak_rate:5.1f} rad/s^2')
     return '\n'.join(lines)
 
 

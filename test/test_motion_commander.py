@@ -83,7 +83,7 @@ events = st.one_of(
 def test_any_sequence_of_goals_paths_twists_and_cancels_keeps_the_limits(
         geometry, sequence, profile):
     config = MotionConfig(max_wheel_acceleration=20.0, motion_profile=profile,
-                          path_speed=0.3, feedforward_lead=0.0)
+                          path_speed=0.3, drive_lag=0.0)
     robot = Robot(geometry, MotionCommander(geometry, config, paper_kp=4.0))
     for (kind, value), seconds in sequence:
         commander = robot.commander
@@ -104,10 +104,10 @@ def test_any_sequence_of_goals_paths_twists_and_cancels_keeps_the_limits(
 
 def test_time_optimal_goal_arrives_on_its_reference_to_the_millimetre():
     geometry = SwerveGeometry.paper_robot()
-    commander = MotionCommander(geometry, MotionConfig(feedforward_lead=0.0))
+    commander = MotionCommander(geometry, MotionConfig(drive_lag=0.0))
     robot = Robot(geometry, commander)
     trajectory = commander.go_to(Pose2D(1.0, 1.0, 1.0), robot.pose)
-    # Planned within 95 % of both limits (profile_margin): slower than the 2.56 s bound,
+    # Planned within 98 % of both limits (profile_margin): slower than the 2.56 s bound,
     # well inside the 1.2 x.
     assert 2.56 < trajectory.duration < 1.05 * 2.56
     worst = 0.0
@@ -139,7 +139,7 @@ def test_cmd_vel_timeout_decelerates_to_rest():
 
 def test_halt_is_immediate_and_a_twist_preempts_a_goal():
     geometry = SwerveGeometry.paper_robot()
-    commander = MotionCommander(geometry, MotionConfig(feedforward_lead=0.0))
+    commander = MotionCommander(geometry, MotionConfig(drive_lag=0.0))
     robot = Robot(geometry, commander)
     commander.go_to(Pose2D(1.0, 1.0, 1.0), robot.pose)
     robot.run(1.0)
@@ -153,7 +153,7 @@ def test_halt_is_immediate_and_a_twist_preempts_a_goal():
 
 def test_a_path_ends_at_its_last_pose():
     geometry = SwerveGeometry.paper_robot()
-    commander = MotionCommander(geometry, MotionConfig(path_speed=0.2, feedforward_lead=0.0))
+    commander = MotionCommander(geometry, MotionConfig(path_speed=0.2, drive_lag=0.0))
     robot = Robot(geometry, commander)
     trajectory = commander.follow_path([(0.4, 0.0, 0.0), (0.4, 0.3, 0.5)], robot.pose)
     assert len(trajectory.corner_times) == 1

@@ -15,7 +15,8 @@ from strategies import angles, geometries, twists
 
 from swerve_icr_ros.core.kinematics import SwerveGeometry
 from swerve_icr_ros.motion.limits import (
-    body_twist_from_u_tilde, change_scale, ChassisAccelerationLimiter, u_tilde_from_body_twist)
+    body_twist_from_u_tilde, change_scale, ChassisAccelerationLimiter, u_tilde_from_body_twist,
+    wheel_directions)
 
 PROPERTY = settings(max_examples=60, deadline=None)
 
@@ -183,3 +184,14 @@ def test_bad_inputs_are_rejected():
     limiter = ChassisAccelerationLimiter(geometry, 20.0)
     with pytest.raises(ValueError, match='finite'):
         limiter.limit((math.nan, 0.0, 0.0), 0.0, 0.01)
+
+
+def test_wheel_directions_point_along_each_module_velocity():
+    """Paper robot turning in place: every wheel tangent to its circle about base_link."""
+    geometry = SwerveGeometry.paper_robot()
+    angles = wheel_directions(geometry, 0.3, (0.0, 0.0, 1.0))
+    for (a, b), angle in zip(geometry.positions, angles):
+        # omega J p in base_link: (-b, a), angle atan2(a, -b).
+        assert angle == pytest.approx(math.atan2(a, -b))
+    pivot = SwerveGeometry.from_lists(['a', 'b'], [0.0, 1.0], [0.0, 0.0], 0.1, 10.0)
+    assert math.isnan(wheel_directions(pivot, 0.0, (0.0, 0.0, 1.0))[0])

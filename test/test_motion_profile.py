@@ -204,6 +204,16 @@ def test_path_at_survey_speed_runs_at_path_speed_and_rests_at_the_corner():
     assert np.allclose(v_corner, 0.0, atol=1e-12)
 
 
+def test_direction_at_rest_is_the_line_about_to_start():
+    trajectory = TimeOptimalPlanner(SwerveGeometry.paper_robot(), 20.0).plan(
+        [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (1.0, 2.0, 0.5)])
+    corner, = trajectory.corner_times
+    assert np.allclose(trajectory.direction_at(0.0), (1.0, 0.0, 0.0))
+    assert np.allclose(trajectory.direction_at(corner - 1e-6), (1.0, 0.0, 0.0))
+    assert np.allclose(trajectory.direction_at(corner), (0.0, 2.0, 0.5))
+    assert not np.any(trajectory.direction_at(trajectory.duration))
+
+
 def test_collinear_waypoints_are_one_line_without_a_stop():
     geometry = SwerveGeometry.paper_robot()
     planner = TimeOptimalPlanner(geometry, 20.0)

@@ -54,6 +54,46 @@ def test_closed_loop_from_an_offset_start_decays_with_kp():
     assert np.allclose(x, (1.0, 1.0, 1.0), atol=1e-9 + 0.2 * (1.0 - kp * dt) ** 400)
 
 
+def test_a_robot_that_lags_as_modelled_stays_on_the_reference_and_never_passes_the_goal():
+    """
+    Drives with a first-order lag tau: v' = (u - v) / tau, x' = v, exact per held command.
+
+    Started on the reference at rest, the robot is exactly where the tracker expects it
+    (no error to correct); it approaches the goal monotonically along the line and ends
+    within 1 mm, where the plan's end time alone would leave it centimetres short.
+    """
+    trajectory = paper_trajectory()
+    tau, dt = 0.1, 0.01
+    tracker = ReferenceTracker(trajectory, 5.0, drive_lag=tau)
+    x, v = np.zeros(3), np.zeros(3)
+    decay = math.exp(-dt / tau)
+    progress = []
+    for k in range(int((trajectory.duration + 1.0) / dt)):
+        step = tracker.update(Pose2D(*x), stamp=k * dt)
+        assert np.allclose(step.error, 0.0, atol=1e-9)
+        u = step.u_tilde
+        x, v = x + u * dt + (v - u) * tau * (1.0 - decay), u + (v - u) * decay
+        progress.append(float(np.dot(x, (1.0, 1.0, 1.0))) / 3.0)
+        if abs((k + 1) * dt - trajectory.duration) < dt / 2:
+            short = 1.0 - progress[-1]
+    assert short > 0.005                       # the lag: behind when the plan has ended
+    assert np.all(np.diff(progress) >= -1e-12) and max(progress) <= 1.0 + 1e-12
+    assert np.allclose(x, (1.0, 1.0, 1.0), atol=1e-3)
+
+
+def test_the_feed_forward_adds_up_to_the_reference_displacement_at_any_rate():
+    trajectory = paper_trajectory()
+    tracker = ReferenceTracker(trajectory, 1.0)
+    rates = np.random.default_rng(3).uniform(0.0, 1.0, 2000)
+    total = np.zeros(3)
+    for k, rate in enumerate(rates):
+        step = tracker.update(Pose2D(0.0, 0.0, 0.0), stamp=0.005 * k, rate=float(rate))
+        total += step.reference_velocity * 0.005
+    planned, _ = trajectory.sample(tracker.time)
+    # Every command but the last has been held for its period.
+    assert np.allclose(total - step.reference_velocity * 0.005, planned, atol=1e-6)
+
+
 def test_the_reference_advances_with_stamps_and_rate_only():
     trajectory = paper_trajectory()
     tracker = ReferenceTracker(trajectory, 1.0)
@@ -63,12 +103,14 @@ def test_the_reference_advances_with_stamps_and_rate_only():
     assert tracker.update(pose, 50.5).time == pytest.approx(0.5)   # a repeated stamp
     assert tracker.update(pose, 50.4).time == pytest.approx(0.5)   # an older one
     step = tracker.update(pose, 51.5, rate=0.0)             # steers not aligned: wait
-    assert step.time == pytest.approx(0.5) and not np.any(step.reference_velocity)
+    assert step.time == pytest.approx(1.5) and not np.any(step.reference_velocity)
     step = tracker.update(pose, 52.5, rate=0.5)
-    assert step.time == pytest.approx(1.0)
-    # Feed-forward: the mean velocity over the next period (1 s at half rate: to t = 1.5).
-    now, _ = trajectory.sample(1.0)
-    ahead, _ = trajectory.sample(1.5)
+    assert step.time == pytest.approx(1.5)                  # the last interval ran at 0
+    step = tracker.update(pose, 53.5, rate=0.5)
+    assert step.time == pytest.approx(2.0)
+    # Feed-forward: the mean velocity over the next period (1 s at half rate: to t = 2.5).
+    now, _ = trajectory.sample(2.0)
+    ahead, _ = trajectory.sample(2.5)
     assert np.allclose(step.reference_velocity, (ahead - now) / 1.0)
     assert tracker.update(pose, 1000.0).time == trajectory.duration
 

@@ -81,7 +81,7 @@ class MotionCommander:
         self.config = config
         self.kp = config.tracking_kp
         self.paper_kp = float(paper_kp)
-        self.lead = config.feedforward_lead
+        self.drive_lag = config.drive_lag
         self.limiter = ChassisAccelerationLimiter(geometry, config.max_wheel_acceleration)
         # The reference uses (1 - margin) of both limits; the feedback has the rest.
         share = 1.0 - config.profile_margin
@@ -113,7 +113,7 @@ class MotionCommander:
             self.tracker = None
             return None
         trajectory = self._goal_planner.plan_goal(pose.as_array(), goal.as_array())
-        self.tracker = ReferenceTracker(trajectory, self.kp, self.lead)
+        self.tracker = ReferenceTracker(trajectory, self.kp, self.drive_lag)
         return trajectory
 
     def follow_path(self, poses: Sequence, pose: Pose2D) -> Trajectory:
@@ -123,7 +123,7 @@ class MotionCommander:
         end = trajectory.end
         self.goal = Pose2D(float(end[0]), float(end[1]), float(end[2]))
         self.twist = None
-        self.tracker = ReferenceTracker(trajectory, self.kp, self.lead)
+        self.tracker = ReferenceTracker(trajectory, self.kp, self.drive_lag)
         self.mode = MotionMode.PATH
         return trajectory
 

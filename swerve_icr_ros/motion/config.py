@@ -31,16 +31,16 @@ class MotionConfig:
         SURVEY_PATH_SPEED, 'base_link speed along follow_path (2 in/s)', unit='m/s',
         low=1e-4, high=10.0, read_only=False)
     profile_margin: float = parameter(
-        0.05, 'share of Psi_max and max_wheel_acceleration the planned reference leaves '
+        0.02, 'share of Psi_max and max_wheel_acceleration the planned reference leaves '
         'to the feedback (without it the limits clip the feedback and the robot lags)',
         low=0.0, high=0.5)
     tracking_kp: float = parameter(
         5.0, 'feedback gain about the planned reference (time_optimal goals and paths); '
         'the error decays as exp(-k_p t)', unit='1/s', low=0.01, high=100.0, read_only=False)
-    feedforward_lead: float = parameter(
-        0.1, 'feed-forward taken this far ahead on the reference, for drives that lag '
-        'their command by about this time constant', unit='s', low=0.0, high=1.0,
-        read_only=False)
+    drive_lag: float = parameter(
+        0.1, 'time constant of the drives\' first-order lag that the reference allows for '
+        '(the simulation\'s drive_time_constant); 0 = the paper\'s kinematic model',
+        unit='s', low=0.0, high=1.0, read_only=False)
     cmd_vel_timeout: float = parameter(
         0.5, 'no cmd_vel for this long -> decelerate to rest', unit='s', low=0.01,
         high=60.0)

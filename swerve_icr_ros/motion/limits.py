@@ -22,6 +22,7 @@ import numpy as np
 
 from swerve_icr_ros.core.controller import desaturation_scale
 from swerve_icr_ros.core.kinematics import as_complex, rigid_point_velocities, SwerveGeometry
+from swerve_icr_ros.core.se2 import wrap_angle
 
 
 def body_twist_from_u_tilde(u_tilde: Sequence[float], theta: float) -> tuple:
@@ -77,6 +78,22 @@ def change_scale(wheel_velocities: Sequence[complex], wheel_changes: Sequence[co
         if speed > max_speed_change:
             scale = min(scale, _first_crossing(c, d, speed - max_speed_change))
     return max(0.0, scale)
+
+
+def wheel_directions(geometry: SwerveGeometry, theta: float,
+                     u_tilde: Sequence[float]) -> np.ndarray:
+    """
+    Return the angle in base_link of every module's velocity for u_tilde at heading theta.
+
+    atan2 of m_dot_i, less theta (eq. 12), wrapped; NaN for a module that would not move
+    (at the ICR). For a trajectory at rest, u_tilde = its direction_at(t) gives where each
+    steer must point before the drives start.
+    """
+    velocities = rigid_point_velocities(as_complex(geometry.positions).tolist(), theta,
+                                        complex(u_tilde[0], u_tilde[1]), u_tilde[2])
+    scale = max(abs(v) for v in velocities)
+    return np.array([wrap_angle(cmath.phase(v) - theta) if abs(v) > 1e-12 * scale
+                     else math.nan for v in velocities])
 
 
 class ChassisAccelerationLimiter:

@@ -62,7 +62,13 @@ class BodyTwistCommand:
 
 @dataclass(frozen=True)
 class TrackingStep:
-    """One cycle of :class:`ReferenceTracker`: the command and the reference it answers."""
+    """
+    One cycle of :class:`ReferenceTracker`: the command and the reference it answers.
+
+    ``reference`` is where the robot should be now (the planned state, or with a drive lag
+    the state the lagging robot reaches under the feed-forward); ``planned`` the planned
+    state itself; ``error`` = reference - pose, heading wrapped.
+    """
 
     u_tilde: np.ndarray
     reference: np.ndarray
@@ -70,6 +76,7 @@ class TrackingStep:
     error: np.ndarray
     time: float
     finished: bool
+    planned: np.ndarray
 
 
 class ReferenceTracker:
@@ -80,37 +87,52 @@ class ReferenceTracker:
     wall clock, so lockstep or faster-than-real-time simulation moves exactly as real time
     does. ``rate`` in [0, 1] is for steer alignment: passing the last cycle's alignment
     scale makes the reference wait while the steers turn (at the start and at corners)
-    instead of running away from a robot that cannot follow yet.
+    instead of running away from a robot that cannot follow yet. The rate given at one
+    update holds until the next.
 
     The feed-forward is the reference's mean velocity over the coming period (the last
     stamp interval; x_r_dot at the first cycle): a command held until the next odometry
     then moves the robot as far as the reference moves, and the sampled error obeys
     e_{k+1} = (1 - k_p dt) e_k exactly (the Euler step of e_dot = -k_p e) while the
     period is constant, instead of lagging by about dt/2 of the reference's motion.
+
+    ``drive_lag`` tau (s): drives that follow their command as a first-order lag do not
+    end where the plan ends at the time it ends: after a deceleration at the limit they
+    roll on by about a tau^2 / 2 (10 mm of wheel travel at 20 rad/s^2, r = 0.1 m and
+    tau = 0.1 s). The feedback then compares the pose with the state x_e a lagging robot
+    reaches under the feed-forward alone, v_e' = (u_ff - v_e) / tau, x_e' = v_e, integrated
+    exactly for each held command; a robot that lags as modelled has no error to correct,
+    and x_e approaches the plan's end without passing it. tau = 0 is the plan itself.
     """
 
-    def __init__(self, trajectory: Trajectory, kp: float, lead: float = 0.0):
-        """
-        Start at reference time 0; the first :meth:`update` fixes the clock's origin.
-
-        ``lead`` (s) takes the feed-forward that much ahead on the reference, for drives
-        that follow their command with a lag of about that time constant.
-        """
-        if not (math.isfinite(lead) and lead >= 0.0):
-            raise ValueError(f'lead must be a finite number >= 0 (s), got {lead}')
-        self.lead = float(lead)
+    def __init__(self, trajectory: Trajectory, kp: float, drive_lag: float = 0.0):
+        """Start at reference time 0; the first :meth:`update` fixes the clock's origin."""
         if not (math.isfinite(kp) and kp > 0.0):
             raise ValueError(f'kp must be a finite number > 0 (1/s), got {kp}')
+        if not (math.isfinite(drive_lag) and drive_lag >= 0.0):
+            raise ValueError(f'drive_lag must be a finite number >= 0 (s), got {drive_lag}')
         self.trajectory = trajectory
         self.kp = float(kp)
+        self.drive_lag = float(drive_lag)
         self.time = 0.0
         self.period: Optional[float] = None
         self._last_stamp = None
+        self._expected = np.array(trajectory.start, dtype=float)
+        self._expected_velocity = np.zeros(3)
+        self._feedforward = np.zeros(3)
+        self._rate = 1.0
 
     @property
     def finished(self) -> bool:
         """Return True once the reference has reached its end (it then stays there)."""
         return self.time >= self.trajectory.duration
+
+    def _advance_expected(self, dt: float) -> None:
+        """Move x_e, v_e over dt under the held feed-forward (exact first-order lag)."""
+        u, v, tau = self._feedforward, self._expected_velocity, self.drive_lag
+        decay = math.exp(-dt / tau)
+        self._expected = self._expected + u * dt + (v - u) * tau * (1.0 - decay)
+        self._expected_velocity = u + (v - u) * decay
 
     def update(self, pose: Pose2D, stamp: float, rate: float = 1.0) -> TrackingStep:
         """Advance to ``stamp`` (s) and return the feed-forward plus feedback command."""
@@ -120,25 +142,28 @@ class ReferenceTracker:
             raise ValueError(f'stamp and rate must be finite, got {stamp}, {rate}')
         rate = min(1.0, max(0.0, rate))
         if self._last_stamp is not None and stamp > self._last_stamp:
+            # The interval just ended ran at the rate its feed-forward was computed with,
+            # so the feed-forward adds up to exactly the reference's displacement.
             self.period = stamp - self._last_stamp
-            self.time = min(self.time + self.period * rate, self.trajectory.duration)
+            self.time = min(self.time + self.period * self._rate, self.trajectory.duration)
+            if self.drive_lag > 0.0:
+                self._advance_expected(self.period)
         if self._last_stamp is None or stamp > self._last_stamp:
             self._last_stamp = stamp
-        reference, velocity = self.trajectory.sample(self.time)
+        planned, velocity = self.trajectory.sample(self.time)
         if self.period is None:
-            _, velocity = self.trajectory.sample(min(self.time + self.lead,
-                                                     self.trajectory.duration))
             velocity = velocity * rate
         else:
             # The command is held until the next odometry, one period on: feed forward the
             # reference's mean velocity over that period, so the held command moves the
             # robot exactly as far as the reference goes.
-            end = self.trajectory.duration
-            start, _ = self.trajectory.sample(min(self.time + self.lead, end))
-            ahead, _ = self.trajectory.sample(min(self.time + self.lead + self.period * rate,
-                                                  end))
-            velocity = np.append(ahead[:2] - start[:2],
-                                 wrap_angle(float(ahead[2] - start[2]))) / self.period
+            ahead, _ = self.trajectory.sample(min(self.time + self.period * rate,
+                                                  self.trajectory.duration))
+            velocity = np.append(ahead[:2] - planned[:2],
+                                 wrap_angle(float(ahead[2] - planned[2]))) / self.period
+        self._feedforward = velocity
+        self._rate = rate
+        reference = self._expected.copy() if self.drive_lag > 0.0 else planned
         error = pose_error(Pose2D(*reference.tolist()), pose)
         return TrackingStep(velocity + self.kp * error, reference, velocity, error,
-                            self.time, self.finished)
+                            self.time, self.finished, planned)

@@ -60,6 +60,20 @@ class Trajectory:
         else:
             self.end = self.start.copy()
 
+    def direction_at(self, t: float) -> np.ndarray:
+        """
+        Return delta_k of the line the reference is on at ``t``, or is about to start.
+
+        At rest (the start, a corner) this is the direction it will move in next: the
+        steers can be pointed there before the drives start (:func:`wheel_directions`).
+        Zeros when there is no motion left.
+        """
+        if not self.segments or t >= self.duration:
+            return np.zeros(3)
+        starts = [0.0, *self.corner_times]
+        k = int(np.searchsorted(starts, t, side='right')) - 1
+        return self._delta[max(k, 0)].copy()
+
     def sample(self, t):
         """Return (q_r(t), q_r_dot(t)) with the heading of q_r wrapped to (-pi, pi]."""
         scalar = np.ndim(t) == 0
