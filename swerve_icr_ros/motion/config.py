@@ -38,8 +38,9 @@ class MotionConfig:
         5.0, 'feedback gain about the planned reference (time_optimal goals and paths); '
         'the error decays as exp(-k_p t)', unit='1/s', low=0.01, high=100.0, read_only=False)
     drive_lag: float = parameter(
-        0.1, 'time constant of the drives\' first-order lag that the reference allows for '
-        '(the simulation\'s drive_time_constant); 0 = the paper\'s kinematic model',
+        0.1, 'time constant of the first-order lag of the drives that the reference '
+        'allows for (the simulation drive_time_constant); 0 = the kinematic model of the '
+        'paper',
         unit='s', low=0.0, high=1.0, read_only=False)
     cmd_vel_timeout: float = parameter(
         0.5, 'no cmd_vel for this long -> decelerate to rest', unit='s', low=0.01,
