@@ -38,16 +38,9 @@ def test_closed_loop_from_an_offset_start_decays_with_kp():
     tracker = ReferenceTracker(trajectory, kp)
     x = np.array([0.1, -0.05, 0.2])
     e0 = -x
-    first = tracker.update(Pose2D(*x), stamp=100.0)
-    assert np.allclose(first.error, e0)
-    x = x + dt * first.u_tilde
-    # The first cycle knows no period yet (feed-forward x_r_dot(0) = 0): exact from then on.
-    e1 = tracker.update(Pose2D(*x), stamp=100.0 + dt).error
-    x = x + dt * tracker.update(Pose2D(*x), stamp=100.0 + dt).u_tilde
-    assert np.allclose(e1, e0 * (1.0 - kp * dt), atol=1e-4)
-    for k in range(2, int(4.0 / dt)):
+    for k in range(int(4.0 / dt)):
         step = tracker.update(Pose2D(*x), stamp=100.0 + k * dt)
-        assert np.allclose(step.error, e1 * (1.0 - kp * dt) ** (k - 1), atol=1e-9)
+        assert np.allclose(step.error, e0 * (1.0 - kp * dt) ** k, atol=1e-9)
         assert np.allclose(step.error, e0 * math.exp(-kp * k * dt), atol=0.01 * 0.2)
         x = x + dt * step.u_tilde
     assert tracker.finished
@@ -91,7 +84,7 @@ def test_the_feed_forward_adds_up_to_the_reference_displacement_at_any_rate():
         total += step.reference_velocity * 0.005
     planned, _ = trajectory.sample(tracker.time)
     # Every command but the last has been held for its period.
-    assert np.allclose(total - step.reference_velocity * 0.005, planned, atol=1e-6)
+    assert np.allclose(total - step.reference_velocity * 0.005, planned, atol=1e-12)
 
 
 def test_the_reference_advances_with_stamps_and_rate_only():
@@ -99,14 +92,15 @@ def test_the_reference_advances_with_stamps_and_rate_only():
     tracker = ReferenceTracker(trajectory, 1.0)
     pose = Pose2D(0.0, 0.0, 0.0)
     assert tracker.update(pose, 50.0).time == 0.0          # the first stamp is the origin
-    assert tracker.update(pose, 50.5).time == pytest.approx(0.5)
-    assert tracker.update(pose, 50.5).time == pytest.approx(0.5)   # a repeated stamp
-    assert tracker.update(pose, 50.4).time == pytest.approx(0.5)   # an older one
-    step = tracker.update(pose, 51.5, rate=0.0)             # steers not aligned: wait
+    assert tracker.update(pose, 50.5).time == 0.0          # the first interval waits
+    assert tracker.update(pose, 51.0).time == pytest.approx(0.5)
+    assert tracker.update(pose, 51.0).time == pytest.approx(0.5)   # a repeated stamp
+    assert tracker.update(pose, 50.9).time == pytest.approx(0.5)   # an older one
+    step = tracker.update(pose, 52.0, rate=0.0)             # steers not aligned: wait
     assert step.time == pytest.approx(1.5) and not np.any(step.reference_velocity)
-    step = tracker.update(pose, 52.5, rate=0.5)
+    step = tracker.update(pose, 53.0, rate=0.5)
     assert step.time == pytest.approx(1.5)                  # the last interval ran at 0
-    step = tracker.update(pose, 53.5, rate=0.5)
+    step = tracker.update(pose, 54.0, rate=0.5)
     assert step.time == pytest.approx(2.0)
     # Feed-forward: the mean velocity over the next period (1 s at half rate: to t = 2.5).
     now, _ = trajectory.sample(2.0)

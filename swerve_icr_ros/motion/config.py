@@ -35,7 +35,7 @@ class MotionConfig:
         'to the feedback (without it the limits clip the feedback and the robot lags)',
         low=0.0, high=0.5)
     tracking_kp: float = parameter(
-        5.0, 'feedback gain about the planned reference (time_optimal goals and paths); '
+        3.0, 'feedback gain about the planned reference (time_optimal goals and paths); '
         'the error decays as exp(-k_p t)', unit='1/s', low=0.01, high=100.0, read_only=False)
     drive_lag: float = parameter(
         0.1, 'time constant of the first-order lag of the drives that the reference '

@@ -91,7 +91,8 @@ class ReferenceTracker:
     update holds until the next.
 
     The feed-forward is the reference's mean velocity over the coming period (the last
-    stamp interval; x_r_dot at the first cycle): a command held until the next odometry
+    stamp interval; at the first cycle, none: the reference starts one interval later): a
+    command held until the next odometry
     then moves the robot as far as the reference moves, and the sampled error obeys
     e_{k+1} = (1 - k_p dt) e_k exactly (the Euler step of e_dot = -k_p e) while the
     period is constant, instead of lagging by about dt/2 of the reference's motion.
@@ -152,7 +153,8 @@ class ReferenceTracker:
             self._last_stamp = stamp
         planned, velocity = self.trajectory.sample(self.time)
         if self.period is None:
-            velocity = velocity * rate
+            # No period known to feed forward over: the reference waits one interval.
+            velocity, rate = np.zeros(3), 0.0
         else:
             # The command is held until the next odometry, one period on: feed forward the
             # reference's mean velocity over that period, so the held command moves the
