@@ -143,6 +143,10 @@ def _markdown(summary: dict, report: SurveyReport) -> str:
         lines.append(f'| planned time | {summary["estimated_time"]:.1f} s |')
     lines += ['', f'Efficiency = area / (sensor width {summary["sensor_width"]} m × survey '
               f'speed) / total time. Cells {report.cell_size[0] * 1000:.2f} mm.', '']
+    if summary.get('segment_results'):
+        lines += ['## Segments', '', '| segment | kind | outcome | start (s) | end (s) | '
+                  'cruise mean [min, max] (m/s) |', '|---|---|---|---|---|---|']
+        lines += [_segment_row(r) for r in summary['segment_results']] + ['']
     if report.violations:
         lines += ['## Violations', '', '| wheel | from (s) | to (s) | x (m) | y (m) | cells |',
                   '|---|---|---|---|---|---|']
@@ -152,15 +156,28 @@ def _markdown(summary: dict, report: SurveyReport) -> str:
     return '\n'.join(lines)
 
 
+def _segment_row(result: dict) -> str:
+    def at(t):
+        return '' if t is None else f'{t:.2f}'
+    cruise = result.get('cruise')
+    speeds = (f'{cruise["mean"]:.5f} [{cruise["min"]:.5f}, {cruise["max"]:.5f}]'
+              if cruise else '')
+    outcome = result['outcome'] + (f': {result["reason"]}' if result.get('reason') else '')
+    return (f'| {result["index"] + 1} {result["label"]} | {result["kind"]} | {outcome} | '
+            f'{at(result.get("t_start"))} | {at(result.get("t_end"))} | {speeds} |')
+
+
 def write_survey_report(output, times, poses, report: SurveyReport, footprint,
                         wheel_points, wheel_names: Sequence[str], sensor_width: float,
-                        plan=None, speed_window: float = 0.1, notes: Sequence[str] = ()) -> dict:
+                        plan=None, speed_window: float = 0.1, notes: Sequence[str] = (),
+                        segment_results: Sequence[dict] = ()) -> dict:
     """
     Write coverage.png, speed.png, report.md and report.json into ``output``.
 
     ``plan`` (a survey plan, optional) adds its estimated time and lane count; ``notes``
-    (for example which segment failed, and when) head the report. Return the summary
-    written to report.json.
+    (for example which segment failed, and when) head the report; ``segment_results``
+    (dicts of :class:`~swerve_icr_ros.survey.execution.SegmentResult`) say how each
+    segment ended and at what cruise speed. Return the summary written to report.json.
     """
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
@@ -174,6 +191,8 @@ def write_survey_report(output, times, poses, report: SurveyReport, footprint,
                        segments=[{'label': s.label, 'kind': s.kind, 'speed': s.speed,
                                   'poses': [[p.x, p.y, p.theta] for p in s.poses]}
                                  for s in plan.segments])
+    if segment_results:
+        summary['segment_results'] = [dict(r) for r in segment_results]
     coverage_figure(output / 'coverage.png', poses, report, footprint, wheel_points,
                     wheel_names)
     speed_figure(output / 'speed.png', times, poses, report, footprint, speed_window)
