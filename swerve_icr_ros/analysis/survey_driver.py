@@ -60,6 +60,7 @@ class SurveyNode(Node):
             self.max_wheel_acceleration = declare(self, next(
                 s for s in parameter_specs(MotionConfig) if s.name == 'max_wheel_acceleration'))
         self.controller = self.get_namespace().rstrip('/') + '/swerve_controller'
+        self.record_topic = self.resolve_topic_name(record_topic)
         self.track = {}        # stamp ns -> (x, y, yaw) of the recorded topic
         self.recent = deque(maxlen=2000)   # (stamp ns, x, y), newest last
         self.odometry = None   # (stamp ns, Pose2D, frame) of the newest odometry
@@ -260,6 +261,8 @@ class SurveyDriver:
         """Verify the recording, write the report, print the table; return the exit code."""
         config, geometry = self.node.survey, self.node.geometry
         times, poses = self.recording()
+        np.savetxt(output / 'recording.csv', np.column_stack([times, poses]), delimiter=',',
+                   header=f'{self.node.record_topic}: t (s), x (m), y (m), yaw (rad)')
         for result in results:
             if result.kind == 'survey' and result.succeeded:
                 result.cruise = cruise_speeds(times, poses, config.footprint, result.t_start,

@@ -46,6 +46,15 @@ def _outline(pose, box) -> np.ndarray:
     return np.vstack([_body_to_odom(np.array([pose]), c) for c in corners])
 
 
+def _fit(ax, point_sets, margin: float = 0.05) -> None:
+    """Set the axes limits to hold every point, with ``margin`` of the span around."""
+    points = np.vstack(point_sets)
+    low, high = points.min(axis=0), points.max(axis=0)
+    pad = margin * max(float(np.max(high - low)), 1e-3)
+    ax.set_xlim(low[0] - pad, high[0] + pad)
+    ax.set_ylim(low[1] - pad, high[1] + pad)
+
+
 def coverage_figure(path: Path, poses: np.ndarray, report: SurveyReport, footprint,
                     wheel_points, wheel_names: Sequence[str]) -> None:
     """Write the map: swept floor by time, unswept cells, wheel tracks, violations."""
@@ -69,8 +78,8 @@ def coverage_figure(path: Path, poses: np.ndarray, report: SurveyReport, footpri
     ax.add_patch(patches.Polygon(vertices, closed=True, fill=False, lw=2, color='black',
                                  label='area'))
     ax.plot(poses[:, 0], poses[:, 1], color='grey', lw=0.8, ls='--', label='base_link')
-    for i, (point, name) in enumerate(zip(wheel_points, wheel_names)):
-        track = _body_to_odom(poses, point)
+    tracks = [_body_to_odom(poses, point) for point in wheel_points]
+    for i, (track, name) in enumerate(zip(tracks, wheel_names)):
         ax.plot(track[:, 0], track[:, 1], lw=1.2, color=WHEEL_COLOURS[i % len(WHEEL_COLOURS)],
                 label=f'wheel {name}')
     for k, pose in enumerate((poses[0], poses[-1])):
@@ -83,8 +92,8 @@ def coverage_figure(path: Path, poses: np.ndarray, report: SurveyReport, footpri
     if report.uncovered_box:
         ax.plot([], [], 's', color='gold', label=f'unswept ({report.uncovered_area:.4f} m²)')
     ax.set_aspect('equal')
-    ax.autoscale()
-    ax.margins(0.05)
+    _fit(ax, [vertices, poses[:, :2], *tracks, _outline(poses[0], footprint),
+              _outline(poses[-1], footprint)])
     ax.set_xlabel('x (m, odom)')
     ax.set_ylabel('y (m, odom)')
     ax.set_title(f'coverage {100 * report.coverage:.2f} %, '
