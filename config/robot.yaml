@@ -20,7 +20,8 @@
 #   [REV]  REV SPARK MAX parameter table and REVLib: smart current limit default 80 A stall /
 #          20 A free (brushless only); the secondary (chop) limit is what brushed mode obeys
 
-# Geometry shared by every node. Modules in base_link (REP-103: x forward, y left), in the
+# One section for every node (/**), so that `-p name:=value` on the command line overrides
+# the file. Geometry first: modules in base_link (REP-103: x forward, y left), in the
 # paper's order m1..m4.
 /**:
   ros__parameters:
@@ -31,11 +32,10 @@
     max_wheel_speed: 30.0   # rad/s = 1.52 m/s: conservative, ~36 % of the free wheel speed
                             # 5330 rpm / 6.67 = 83.7 rad/s [CIM][AM]; raise once tuned
     master_module: rear_left
+    max_wheel_acceleration: 20.0  # rad/s^2 = 1.0 m/s^2 at the tread: gentle for a survey robot
 
-# Real robot: one drive (CIM) and one steer (PG71) REV SPARK MAX per module. Ids and arrays are
-# in module order (module_names above).
-/**/swerve_hardware:
-  ros__parameters:
+    # ---- hardware (swerve_hardware): one drive (CIM) and one steer (PG71) REV SPARK MAX per
+    # module. Ids and arrays are in module order (module_names above).
     start_enabled: false        # the real robot starts disabled; enable it with ~/enable
     can_interface: socketcan    # any python-can interface (virtual, pcan, slcan, ...)
     can_channel: can0           # bring it up with: ip link set can0 up type can bitrate 1000000

@@ -128,7 +128,9 @@ def processes(domain_env):
 def namespace(request):
     """Return a ROS namespace of this test's own, so that tests never hear each other."""
     name = ''.join(c if c.isalnum() else '_' for c in request.node.name)
-    return f'/{name.strip("_")[:60]}'
+    while '__' in name:   # a double underscore is not allowed in a ROS name
+        name = name.replace('__', '_')
+    return f'/{name.strip("_")[:60].rstrip("_")}'
 
 
 class Probe:

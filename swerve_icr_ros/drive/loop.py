@@ -24,6 +24,11 @@ from swerve_icr_ros.core.se2 import Pose2D, wrap_angle
 from swerve_icr_ros.drive.interface import DriveInputs, DriveIO, ERROR, ModuleTarget, WARN
 
 
+#: The meaning of ``update_rate``, whose default differs between the real and the sim node.
+UPDATE_RATE = ('drive loop ticks per second: setpoints sent, joint_states and odom published '
+               '(the sim advances 1/rate s of simulated time per tick)')
+
+
 @dataclass(frozen=True)
 class DriveLoopConfig:
     """The command watchdog and the enable state at start, as the robot has them."""

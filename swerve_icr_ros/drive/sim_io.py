@@ -17,7 +17,7 @@ from swerve_icr_ros.core.plant import SwervePlant
 from swerve_icr_ros.core.se2 import Pose2D
 from swerve_icr_ros.drive.interface import (DeviceStatus, DriveInputs, DriveIO,
                                             ModuleMeasurement, ModuleTarget, OK)
-from swerve_icr_ros.drive.loop import DriveLoopConfig
+from swerve_icr_ros.drive.loop import DriveLoopConfig, UPDATE_RATE
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,7 @@ class SimConfig:
     the controller is exactly repeatable.
     """
 
-    update_rate: float = parameter(100.0, 'plant steps per second; each tick advances the '
-                                   'plant by 1/rate s', unit='Hz', low=1.0, high=10000.0)
+    update_rate: float = parameter(100.0, UPDATE_RATE, unit='Hz', low=1.0, high=10000.0)
     initial_x: float = parameter(0.0, 'start x in odom', unit='m', low=-1e6, high=1e6)
     initial_y: float = parameter(0.0, 'start y in odom', unit='m', low=-1e6, high=1e6)
     initial_yaw: float = parameter(0.0, 'start heading in odom', unit='rad', low=-math.pi,

@@ -15,7 +15,8 @@ node publishes zero drive before it exits; while another node also publishes
 ``module_commands`` it warns (the hardware nodes hold zero drive then).
 
 Topics: ``odom``, ``goal_pose``, ``joint_states`` in; ``module_commands``, ``~/icr``
-(while the robot turns), ``~/goal_status`` (action_msgs/GoalStatusArray, transient local)
+(while the robot turns), ``~/goal_status`` (action_msgs/GoalStatusArray, transient local),
+``~/markers`` (RViz), ``robot_description`` (the URDF from the geometry, transient local)
 and ``/diagnostics`` out. Service: ``~/cancel`` (std_srvs/Trigger).
 """
 
@@ -35,6 +36,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from swerve_icr_ros.core.controller import (ControllerConfig, ControllerState,
@@ -42,13 +44,20 @@ from swerve_icr_ros.core.controller import (ControllerConfig, ControllerState,
 from swerve_icr_ros.core.frames import FramesConfig
 from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.core.parameters import check_ranges, parameter, parameter_specs
+from swerve_icr_ros.core.urdf import robot_description
 from swerve_icr_ros.motion.supervisor import GoalStatus, Supervisor, SupervisorConfig
+from swerve_icr_ros.nodes.markers import controller_markers
 from swerve_icr_ros.nodes.ros_common import (
     coerce, declare_configs, diagnostic_status, module_commands_message, OK,
     pose_from_message, run_node, stamp_key, stamp_ns, WARN)
+# visualization_msgs sorts after swerve_icr_ros: the lint's import order is alphabetical.
+from visualization_msgs.msg import MarkerArray
 
 #: Watchdog period (s) unless odom_timeout is shorter than twice this.
 WATCHDOG_PERIOD = 0.05
+
+#: Seconds between ~/markers messages: enough for a person watching RViz.
+MARKERS_PERIOD = 0.2
 
 #: The parameters that may change at run time, by name.
 TUNABLE = {spec.name: spec for spec in parameter_specs(ControllerConfig)
@@ -118,6 +127,9 @@ class ControllerNode(Node):
         self.icr_pub = self.create_publisher(PointStamped, '~/icr', 10)
         self.status_pub = self.create_publisher(GoalStatusArray, '~/goal_status', STATUS_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
+        self.create_publisher(String, 'robot_description', STATUS_QOS).publish(
+            String(data=robot_description(self.geometry, self.frames.base_frame)))
         self.create_subscription(Odometry, 'odom', self._on_odometry, 10)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, 10)
@@ -125,6 +137,7 @@ class ControllerNode(Node):
         self.watchdog_period = min(WATCHDOG_PERIOD, self.timing.odom_timeout / 2.0)
         self.create_timer(self.watchdog_period, self._on_watchdog, clock=self.steady)
         self.create_timer(1.0, self._check_commanders, clock=self.steady)
+        self.create_timer(MARKERS_PERIOD, self._publish_markers, clock=self.steady)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -259,6 +272,14 @@ class ControllerNode(Node):
         if now - self._last_diagnostics_ns >= period_ns or (
                 self.timing.diagnostics_period == 0.0 and stale):
             self._publish_diagnostics(now)
+
+    def _publish_markers(self) -> None:
+        """Draw the footprint, the commanded wheels, the ICR and the goal for RViz."""
+        out, goal = self._output, self.controller.goal
+        self.markers_pub.publish(controller_markers(
+            self.geometry, self.get_clock().now().to_msg(), self.frames.base_frame,
+            self.frames.odom_frame, out.steer_angles, out.drive_speeds, out.icr,
+            goal.as_array() if goal is not None else None))
 
     def publish_stop(self) -> None:
         """Publish zero drive with every steer held (the immediate safety stop)."""

@@ -4,11 +4,12 @@ What the real and the simulated hardware nodes share: one loop, one set of publi
 :class:`DriveNode` declares the geometry, frames and drive-loop parameters, subscribes
 ``module_commands`` (the callback only stores, into the drive loop), runs the
 :class:`~swerve_icr_ros.drive.loop.DriveLoop` from one timer on the steady clock, and
-publishes from each tick's sample: ``joint_states``, wheel odometry on ``odom`` and
-``/diagnostics`` (one status per device the IO reports, and one for the node). A subclass
-brings only its IO (:meth:`DriveNode.start_drive`) and, if it needs them, a stamp of its own
-(:meth:`DriveNode.stamp`), a condition to tick (:meth:`DriveNode.ready_to_tick`) and extra
-publications (:meth:`DriveNode.publish_extra`).
+publishes from each tick's sample: ``joint_states``, wheel odometry on ``odom`` (with
+covariance), odom -> base_link on ``/tf`` (``publish_tf``) and ``/diagnostics`` (one
+status per device the IO reports, and one for the node). A subclass brings only its IO
+(:meth:`DriveNode.start_drive`) and, if it needs them, a stamp of its own
+(:meth:`DriveNode.stamp`), a condition to tick (:meth:`DriveNode.ready_to_tick`) and
+extra publications (:meth:`DriveNode.publish_extra`).
 """
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -20,11 +21,13 @@ from std_srvs.srv import SetBool
 
 from swerve_icr_ros.core.frames import FramesConfig
 from swerve_icr_ros.core.kinematics import GeometryConfig
+from swerve_icr_ros.core.odometry import covariance_6x6
 from swerve_icr_ros.drive.interface import DriveIO, ERROR, OK, WARN
 from swerve_icr_ros.drive.loop import DriveLoop, DriveLoopConfig, DriveSample
 from swerve_icr_ros.nodes.ros_common import (
     declare_configs, diagnostic_status, joint_state_message, ModuleCommandInput,
-    odometry_message)
+    odometry_message, transform_message)
+from tf2_msgs.msg import TFMessage
 
 #: Seconds between /diagnostics messages (and at once on a change of state).
 DIAGNOSTICS_PERIOD = 1.0
@@ -58,6 +61,8 @@ class DriveNode(Node):
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.odom_pub = self.create_publisher(Odometry, 'odom', 10)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.tf_pub = (self.create_publisher(TFMessage, '/tf', 100)
+                       if self.loop_config.publish_tf else None)
         self.commands = ModuleCommandInput(self, self.geometry, self.loop.command,
                                            self.steady)
         self.create_service(SetBool, '~/enable', self._on_enable)
@@ -114,9 +119,14 @@ class DriveNode(Node):
         self.joint_pub.publish(joint_state_message(self.geometry, stamp,
                                                    sample.inputs.modules))
         if sample.odometry_updated:
+            odometry = self.loop.odometry
             self.odom_pub.publish(odometry_message(
                 stamp, sample.pose, sample.body_twist, self.frames.odom_frame,
-                self.frames.base_frame))
+                self.frames.base_frame, covariance_6x6(odometry.pose_covariance),
+                covariance_6x6(odometry.twist_covariance)))
+            if self.tf_pub is not None:
+                self.tf_pub.publish(TFMessage(transforms=[transform_message(
+                    stamp, sample.pose, self.frames.odom_frame, self.frames.base_frame)]))
         self.publish_extra(sample, stamp)
         if sample.hold != self._last_hold:
             self._last_hold = sample.hold

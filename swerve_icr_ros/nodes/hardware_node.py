@@ -22,7 +22,7 @@ from swerve_icr_ros.core.frames import FramesConfig
 from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.core.parameters import check_ranges, parameter
 from swerve_icr_ros.core.se2 import Pose2D
-from swerve_icr_ros.drive.loop import DriveLoopConfig
+from swerve_icr_ros.drive.loop import DriveLoopConfig, UPDATE_RATE
 from swerve_icr_ros.nodes.drive_node import DriveNode
 from swerve_icr_ros.nodes.ros_common import run_node
 from swerve_icr_ros.spark.config import CanBusConfig, SparkDriveConfig, SparkModulesConfig
@@ -33,8 +33,7 @@ from swerve_icr_ros.spark.drive_io import SparkDriveIO
 class HardwareRateConfig:
     """How often the hardware node sends setpoints and publishes what it reads."""
 
-    update_rate: float = parameter(50.0, 'setpoints, joint_states and odom per second',
-                                   unit='Hz', low=1.0, high=200.0)
+    update_rate: float = parameter(50.0, UPDATE_RATE, unit='Hz', low=1.0, high=200.0)
 
     def __post_init__(self):
         """Check the range."""

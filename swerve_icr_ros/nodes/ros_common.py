@@ -9,7 +9,7 @@ The nodes stay thin adapters: they declare parameters through :func:`declare_geo
 import math
 import signal
 import sys
-from typing import Sequence
+from typing import Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Quaternion
@@ -220,8 +220,13 @@ def joint_state_message(geometry: SwerveGeometry, stamp,
 
 
 def odometry_message(stamp, pose: Pose2D, body_twist: Sequence[float], frame_id: str,
-                     child_frame_id: str) -> Odometry:
-    """Build an Odometry: pose in ``frame_id``, twist in ``child_frame_id`` (REP-105)."""
+                     child_frame_id: str, pose_covariance: Optional[Sequence[float]] = None,
+                     twist_covariance: Optional[Sequence[float]] = None) -> Odometry:
+    """
+    Build an Odometry: pose in ``frame_id``, twist in ``child_frame_id`` (REP-105).
+
+    The covariances are ROS's row-major 6x6 lists (zero when not given).
+    """
     msg = Odometry()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
@@ -233,6 +238,24 @@ def odometry_message(stamp, pose: Pose2D, body_twist: Sequence[float], frame_id:
     msg.twist.twist.linear.x = float(body_twist[0])
     msg.twist.twist.linear.y = float(body_twist[1])
     msg.twist.twist.angular.z = float(body_twist[2])
+    if pose_covariance is not None:
+        msg.pose.covariance = [float(v) for v in pose_covariance]
+    if twist_covariance is not None:
+        msg.twist.covariance = [float(v) for v in twist_covariance]
+    return msg
+
+
+def transform_message(stamp, pose: Pose2D, frame_id: str, child_frame_id: str):
+    """Return the TransformStamped ``frame_id`` -> ``child_frame_id`` at ``pose``."""
+    from geometry_msgs.msg import TransformStamped
+    msg = TransformStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.transform.translation.x = float(pose.x)
+    msg.transform.translation.y = float(pose.y)
+    qx, qy, qz, qw = quaternion_from_yaw(float(pose.theta))
+    msg.transform.rotation = Quaternion(x=qx, y=qy, z=qz, w=qw)
     return msg
 
 
