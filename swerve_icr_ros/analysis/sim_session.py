@@ -30,7 +30,7 @@ MODULES = {'sim_hardware': 'swerve_icr_ros.nodes.sim_hardware_node',
 #: The simulation's parameters for a lockstep run on its own clock. command_timeout is how
 #: long a tick waits for the controller's answer: longer than any scheduling hiccup.
 LOCKSTEP = {'lockstep': True, 'publish_clock': True, 'command_timeout': 1.0,
-            'real_time_factor': 50.0}
+            'real_time_factor': 20.0}
 
 
 def executable(name: str) -> list:

@@ -104,7 +104,8 @@ def run_survey(options, ros_args) -> int:
         print('survey interrupted', file=sys.stderr)
     finally:
         if session is not None and session.children:
-            session.stop()
+            for problem in failed_exits(session.stop()):
+                print(f'survey: {problem}', file=sys.stderr)
         executor.shutdown()
         if node is not None:
             node.destroy_node()
