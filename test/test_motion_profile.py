@@ -60,8 +60,9 @@ def reference_duration(geometry, start, delta, acceleration, path_speed=None, n=
     c = wheel_speeds(geometry, q, np.tile(delta, (n + 1, 1)))
     cp = np.gradient(c, s, axis=0)
     limit = geometry.max_wheel_speed ** 2 / np.max(c, axis=1) ** 2
-    if path_speed is not None and math.hypot(delta[0], delta[1]) > 0.0:
-        limit = np.minimum(limit, (path_speed / math.hypot(delta[0], delta[1])) ** 2)
+    linear = math.hypot(delta[0], delta[1])
+    if path_speed is not None and linear > 1e-100:   # a cap beyond any float otherwise
+        limit = np.minimum(limit, (path_speed / linear) ** 2)
     live = c > 1e-9 * np.max(c)
 
     def bounds(x, j):

@@ -134,7 +134,8 @@ class TimeOptimalPlanner:
                              np.inf)
         limit = _below_chords(limit, s)
         linear = math.hypot(delta[0], delta[1])
-        if self.path_speed is not None and linear > 0.0:
+        if self.path_speed is not None and linear * 1e150 > self.path_speed:
+            # (a line that barely moves base_link, a turn on the spot, has no linear cap)
             limit = np.minimum(limit, (self.path_speed / linear) ** 2)
         a = self.max_wheel_acceleration
         if a is not None:
