@@ -84,7 +84,7 @@ def test_goal_commands_are_the_master_slave_law(make_node, probe, spin):
     ('odom', math.inf, 'not finite')])
 def test_bad_goal_is_rejected_and_robot_stays(make_node, probe, spin, frame, x, reason):
     """A goal in another frame or with NaN/inf is refused with a reason; drive stays zero."""
-    make_node(ControllerNode)
+    make_node(ControllerNode, odom_timeout=5.0)   # the probe's odometry comes in bursts
     command_after(probe, spin)
     verdict = goal_verdict(probe, spin, x, 1.0, 1.0, frame=frame)
     assert verdict.startswith('rejected') and reason in verdict

@@ -92,7 +92,7 @@ class WheelOdometry:
         self.slip_noise = slip_noise
         self._radius = geometry.wheel_radius
         self._modules = geometry.module_count
-        # The fit's matrices (DESIGN: the forward kinematics owns A); read, never changed.
+        # The fit's matrices (the forward kinematics owns A); read, never changed.
         self._pinv = self.kinematics._a_pinv
         self._last_wheel_angles: Optional[np.ndarray] = None
         n = geometry.module_count

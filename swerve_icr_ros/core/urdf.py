@@ -4,7 +4,7 @@ The robot's URDF, generated from its geometry (no ROS): what ``robot_description
 One tree per robot: ``base_link``, and per module a steer link on a continuous joint
 ``<module>_steer_joint`` (base_link -> steer link, at the module's position p_i, axis z) and a
 wheel link on a continuous joint ``<module>_drive_joint`` (steer link -> wheel, axis y, a
-cylinder of the wheel radius r). The joint names are the contract's (DESIGN.md section 4),
+cylinder of the wheel radius r). The joint names are the contract's (docs/design.md §5.4),
 so ``joint_states`` drives the model in RViz through robot_state_publisher.
 
 base_link is on the floor (REP-105's planar odometry has z = 0), so each steering axis is
