@@ -8,7 +8,7 @@ grid, numeric derivatives, the velocity-limit curve by bisection), not the plann
 
 import math
 
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
@@ -132,6 +132,7 @@ def test_random_goal_keeps_both_limits_and_is_no_slower_than_the_optimum(
         assert trajectory.duration == 0.0
         return
     (q0, delta), = segments
+    assume(np.linalg.norm(delta) > 1e-6)   # the reference's fine grid needs a real move
     speed, rate = check_limits(geometry, trajectory, acceleration)
     assert speed <= 1.0 + 1e-5
     assert rate <= 1.0 + 2e-3
