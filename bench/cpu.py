@@ -6,8 +6,8 @@ CPU of the nodes against the least rclpy can do the same job with, measured side
    that answers odometry with a JointState of the same size (2n joints, position and
    velocity, the stamp copied) both answer the odometry this process publishes at 100 Hz.
 2. The simulated hardware (``sim_hardware``) at its ``update_rate``, and a minimal rclpy
-   node publishing what the sim publishes each cycle (joint_states, odom, sim/ground_truth)
-   from a timer at that rate.
+   node publishing what the sim publishes each cycle (joint_states, odom, sim/ground_truth,
+   /tf) from a timer at that rate.
 
 The two nodes of a pair run at the same time, each its own process (LOCALHOST discovery,
 this process's domain, a namespace each), so both see the same load; CPU is the change of
@@ -255,8 +255,11 @@ def run() -> str:
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
     import yaml
-    sim = yaml.safe_load(CONFIG.read_text()).get('/**/swerve_sim_hardware', {})
-    sim_rate = float(sim.get('ros__parameters', {}).get('update_rate', 100.0))
+
+    from swerve_icr_ros.core.parameters import parameter_defaults
+    from swerve_icr_ros.drive.sim_io import SimConfig
+    shared = yaml.safe_load(CONFIG.read_text()).get('/**', {}).get('ros__parameters', {})
+    sim_rate = float(shared.get('update_rate', parameter_defaults(SimConfig)['update_rate']))
     commands = (JointState, 'module_commands')
     bench = _Bench(domain)
     try:
@@ -288,7 +291,7 @@ def run() -> str:
         row(f'controller, odometry at {ODOM_RATE:.0f} Hz', control['/cpu_ctl'],
             control['/cpu_resp'], 'odom -> same-size JointState'),
         row(f'sim_hardware at {sim_rate:.0f} Hz', simulation['/cpu_sim'],
-            simulation['/cpu_pub'], 'timer: joint_states + 2 Odometry'),
+            simulation['/cpu_pub'], 'timer: joint_states, 2 Odometry, /tf'),
     ] + profile)
 
 
@@ -297,8 +300,10 @@ def _minimal(kind: str, namespace: str, rate: float = 100.0) -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
+    from geometry_msgs.msg import TransformStamped
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
+    from tf2_msgs.msg import TFMessage
     rclpy.init()
     node = Node(f'minimal_{kind}', namespace=namespace)
     names = [f'{m}_steer_joint' for m in MODULES] + [f'{m}_drive_joint' for m in MODULES]
@@ -307,6 +312,7 @@ def _minimal(kind: str, namespace: str, rate: float = 100.0) -> None:
         joints = node.create_publisher(JointState, 'joint_states', 10)
         odom = node.create_publisher(Odometry, 'odom', 10)
         truth = node.create_publisher(Odometry, 'sim/ground_truth', 10)
+        tf = node.create_publisher(TFMessage, '/tf', 100)
 
         def tick():
             stamp = node.get_clock().now().to_msg()
@@ -317,6 +323,9 @@ def _minimal(kind: str, namespace: str, rate: float = 100.0) -> None:
                 o = Odometry(child_frame_id='base_link')
                 o.header.stamp, o.header.frame_id = stamp, 'odom'
                 publisher.publish(o)
+            t = TransformStamped(child_frame_id='base_link')
+            t.header.stamp, t.header.frame_id = stamp, 'odom'
+            tf.publish(TFMessage(transforms=[t]))
         node.create_timer(1.0 / rate, tick)
     else:
         answers = node.create_publisher(JointState, 'module_commands', 10)
