@@ -266,6 +266,9 @@ def run() -> str:
         control = _side_by_side(bench, {'/cpu_ctl': _installed('controller', '/cpu_ctl'),
                                         '/cpu_resp': _here('responder', '/cpu_resp')},
                                 commands, feed=True)
+        entities = _side_by_side(bench, {'/cpu_wide': _here('wide', '/cpu_wide'),
+                                         '/cpu_quiet': _here('wide_quiet', '/cpu_quiet')},
+                                 commands, feed=True)
         simulation = _side_by_side(
             bench, {'/cpu_sim': _installed('sim_hardware', '/cpu_sim'),
                     '/cpu_pub': _here('publisher', '/cpu_pub', str(sim_rate))},
@@ -292,11 +295,39 @@ def run() -> str:
             control['/cpu_resp'], 'odom -> same-size JointState'),
         row(f'sim_hardware at {sim_rate:.0f} Hz', simulation['/cpu_sim'],
             simulation['/cpu_pub'], 'timer: joint_states, 2 Odometry, /tf'),
+        row("responder + the controller's idle entities", entities['/cpu_wide'],
+            entities['/cpu_quiet'], 'the same, no QoS event handlers'),
     ] + profile)
 
 
+def _add_controller_entities(node, default_callbacks: bool) -> None:
+    """
+    Give ``node`` as many entities as the controller has beyond the responder's, idle.
+
+    6 more publishers, 2 more subscriptions and 3 timers; with ``default_callbacks`` each
+    publisher and subscription also carries rclpy's default QoS event handlers (waitables
+    that the executor adds to every wait), as the controller's do.
+    """
+    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+    from std_msgs.msg import String
+    publish = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
+    subscribe = {'event_callbacks': SubscriptionEventCallbacks(use_default_callbacks=False)}
+    publish, subscribe = ({}, {}) if default_callbacks else (publish, subscribe)
+    for i in range(6):
+        node.create_publisher(String, f'idle_out_{i}', 10, **publish)
+    for i in range(2):
+        node.create_subscription(String, f'idle_in_{i}', lambda msg: None, 10, **subscribe)
+    for period in (0.05, 0.1, 1.0):
+        node.create_timer(period, lambda: None)
+
+
 def _minimal(kind: str, namespace: str, rate: float = 100.0) -> None:
-    """Run a minimal rclpy node, ``responder`` or ``publisher``, until SIGINT."""
+    """
+    Run a minimal rclpy node of ``kind`` until SIGINT.
+
+    ``responder``, ``publisher``, or ``wide`` and ``wide_quiet``: the responder with the
+    controller's entity count, with and without the default QoS event handlers.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
@@ -336,6 +367,8 @@ def _minimal(kind: str, namespace: str, rate: float = 100.0) -> None:
             msg.header.stamp = odometry.header.stamp
             answers.publish(msg)
         node.create_subscription(Odometry, 'odom', answer, 10)
+        if kind.startswith('wide'):
+            _add_controller_entities(node, default_callbacks=kind == 'wide')
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -348,7 +381,7 @@ def _minimal(kind: str, namespace: str, rate: float = 100.0) -> None:
 if __name__ == '__main__':
     if len(sys.argv) > 3 and sys.argv[1] == 'profile':   # profile NS OUT
         _profiled_controller(sys.argv[2], sys.argv[3])
-    elif len(sys.argv) > 2:   # a minimal node: responder NS, publisher NS RATE
+    elif len(sys.argv) > 2:   # a minimal node: KIND NS [RATE]
         _minimal(sys.argv[1], sys.argv[2], *map(float, sys.argv[3:]))
     else:
         print(run())
