@@ -20,8 +20,9 @@ s_ddot is constant, so x is linear in s and the time of each step is 2h/(v_j + v
 The profile rests where two segments meet with a different direction: across such a
 corner the velocity of every wheel jumps in direction, which the steers cannot follow at
 speed. Consecutive segments with the same direction are one line and do not stop.
-Caveat: the bounds hold at both ends of every grid step, and between them to O(h^2): a
-relative 1e-6 at the default 500 samples per line (checked by the tests).
+Caveat: the bounds hold at both ends of every grid step, and between them to O(h^2): below
+a relative 1e-4 at the default 500 samples per line in the tests, which sample the
+trajectory finely and compute the wheels themselves.
 """
 
 import math
