@@ -56,13 +56,34 @@ def executor(ros_context):
     ex.shutdown()
 
 
-def spin_until(executor, condition, timeout: float, what: str = 'condition'):
-    """Spin ``executor`` until ``condition()`` is true; fail with ``what`` after ``timeout`` s."""
+def wait_until(condition, timeout: float, what='condition', step=0.01, fail: bool = True):
+    """
+    Return the first true value of ``condition()``, checking until ``timeout`` s have passed.
+
+    Between two checks ``step()`` runs (spin an executor, send a command), or, for a number,
+    the wait sleeps that many seconds. On a timeout the test fails naming ``what`` (a string,
+    or a function that returns one, to say how far it got); with ``fail=False`` the last
+    (false) value is returned instead, for a caller that measures how long a wait took.
+    """
     deadline = time.monotonic() + timeout
-    while not condition():
+    while True:
+        value = condition()
+        if value:
+            return value
         if time.monotonic() > deadline:
-            pytest.fail(f'timed out after {timeout} s waiting for {what}')
-        executor.spin_once(timeout_sec=0.01)
+            if not fail:
+                return value
+            pytest.fail(f'timed out after {timeout} s waiting for '
+                        f'{what() if callable(what) else what}')
+        if callable(step):
+            step()
+        elif step > 0:
+            time.sleep(step)
+
+
+def spin_until(executor, condition, timeout: float, what='condition'):
+    """Spin ``executor`` until ``condition()`` is true; fail naming ``what`` after ``timeout``."""
+    return wait_until(condition, timeout, what, step=lambda: executor.spin_once(timeout_sec=0.01))
 
 
 def stamp_seconds(stamp) -> float:
@@ -246,3 +267,12 @@ def spin(executor):
     def run(condition, timeout=10.0, what='condition'):
         spin_until(executor, condition, timeout, what)
     return run
+
+
+@pytest.fixture
+def rig():
+    """Yield a started SparkDriveIO on the emulated two-module robot (can_rig.spark_io_rig)."""
+    from can_rig import spark_io_rig
+    with spark_io_rig() as rig:
+        rig.io.start()
+        yield rig

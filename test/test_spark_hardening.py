@@ -14,7 +14,9 @@ import struct
 import threading
 import time
 
-from can.interfaces.virtual import VirtualBus
+from can_rig import (drive_for, driving_until, FAST_UNIQUE_ID, FaultyBus, spark_io_rig,
+                     statuses)
+from conftest import wait_until
 import pytest
 
 from swerve_icr_ros.drive.interface import ERROR, ModuleTarget
@@ -22,19 +24,9 @@ from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.config import SparkDriveConfig
 from swerve_icr_ros.spark.drive_io import SparkStartupError
 from swerve_icr_ros.spark.protocol import Parameter
-from test_spark_drive_io import (drive_for, driving_until, FAST_UNIQUE_ID, Rig, statuses,
-                                 wait_until)
 
 #: Wheel free speed of the default drive: CIM 5330 rpm through 8:1, in rad/s.
 WHEEL_FREE_SPEED = 5330.0 / 8.0 * 2 * math.pi / 60.0
-
-
-@pytest.fixture
-def rig():
-    rig = Rig()
-    rig.io.start()
-    yield rig
-    rig.close()
 
 
 def bus_values(io):
@@ -59,14 +51,11 @@ def test_a_drive_setpoint_is_clamped_before_packing_and_never_raises(rig, comman
 
 
 def test_max_wheel_speed_lowers_the_clamp():
-    rig = Rig(max_wheel_speed=10.0)
-    try:
+    with spark_io_rig(max_wheel_speed=10.0) as rig:
         rig.io.start()
         drive_for(rig.io, [ModuleTarget(0.0, 1e6)] * 2, 0.3)
         assert rig.emulator.state(1).setpoint == 10.0
         assert rig.emulator.state(1).output_velocity == pytest.approx(10.0, abs=0.3)
-    finally:
-        rig.close()
 
 
 # -- current limits -------------------------------------------------------------------------
@@ -74,16 +63,13 @@ def test_max_wheel_speed_lowers_the_clamp():
 def test_current_limits_are_written_and_verified():
     config = SparkDriveConfig(drive_current_limit=35, steer_current_limit=15,
                               **FAST_UNIQUE_ID)
-    rig = Rig(config=config)
-    try:
+    with spark_io_rig(config=config) as rig:
         rig.io.start()
         for device, limit in ((1, 35), (3, 35), (2, 15), (4, 15)):
             held = rig.emulator.state(device).parameters
             assert held[Parameter.SMART_CURRENT_STALL_LIMIT] == limit
             assert held[Parameter.SMART_CURRENT_FREE_LIMIT] == limit
             assert held[Parameter.CURRENT_CHOP] == float(limit)  # brushed mode's limit
-    finally:
-        rig.close()
 
 
 def test_default_current_limits_are_40_a_drive_and_20_a_steer(rig):
@@ -95,13 +81,10 @@ def test_default_current_limits_are_40_a_drive_and_20_a_steer(rig):
 
 def test_a_refused_current_limit_fails_start_naming_it():
     failing = int(Parameter.SMART_CURRENT_STALL_LIMIT)
-    rig = Rig(overrides={1: {'failing_parameter': failing}})
-    try:
+    with spark_io_rig(overrides={1: {'failing_parameter': failing}}) as rig:
         with pytest.raises(SparkStartupError,
                            match=r'left_drive \(CAN id 1\).*SMART_CURRENT_STALL_LIMIT'):
             rig.io.start()
-    finally:
-        rig.close()
 
 
 # -- implausible feedback -------------------------------------------------------------------
@@ -121,7 +104,7 @@ def test_nan_status_payloads_fault_the_device_and_never_feed_odometry(rig, devic
     payload = nan_payload if frame == 'STATUS_2' else (
         lambda: bytes(4) + struct.pack('<f', math.nan))
     rig.emulator.device(device).payload_override[frame] = payload
-    assert driving_until(rig.io, targets, lambda: not rig.io.read().ready, 1.0)
+    driving_until(rig.io, targets, lambda: not rig.io.read().ready, 1.0)
     inputs = rig.io.read()
     status = {s.name: s for s in inputs.devices}[name]
     assert status.level == ERROR and name in status.message and 'implausible' in status.message
@@ -133,7 +116,7 @@ def test_nan_status_payloads_fault_the_device_and_never_feed_odometry(rig, devic
     drive_for(rig.io, targets, 0.1)
     assert rig.emulator.state(1).setpoint == 0.0 and rig.emulator.state(3).setpoint == 0.0
     del rig.emulator.device(device).payload_override[frame]
-    assert driving_until(rig.io, targets, lambda: rig.io.read().ready, 1.0)
+    driving_until(rig.io, targets, lambda: rig.io.read().ready, 1.0)
     assert rig.io.read().modules[0].connected
 
 
@@ -161,22 +144,11 @@ def test_random_status_payloads_never_move_odometry_faster_than_the_wheel_can(ri
 
 # -- a bus that breaks in an unexpected way ----------------------------------------------------
 
-class BrokenBus(VirtualBus):
-    """A virtual bus whose send raises RuntimeError (no CanError) while ``broken``."""
-
-    broken = False
-
-    def send(self, msg, timeout=None):
-        if self.broken:
-            raise RuntimeError('driver bug')
-        super().send(msg, timeout)
-
-
 def test_a_bus_raising_an_unexpected_exception_is_reported_and_nothing_dies_silently():
     uncaught = []
     previous_hook = threading.excepthook
     threading.excepthook = uncaught.append
-    rig = Rig(io_bus=lambda channel: BrokenBus(channel=channel))
+    rig = spark_io_rig(bus_class=FaultyBus)  # broken: send raises RuntimeError, no CanError
     try:
         rig.io.start()
         targets = [ModuleTarget(0.0, 2.0)] * 2
@@ -195,9 +167,9 @@ def test_a_bus_raising_an_unexpected_exception_is_reported_and_nothing_dies_sile
         assert not uncaught
         rig.io_bus.broken = False
         rig.io.set_enabled(True)  # a new heartbeat thread
-        assert driving_until(rig.io, targets, lambda: rig.io.read().ready, 1.0)
-        assert driving_until(rig.io, targets, lambda: rig.emulator.state(1).enabled, 1.0)
-        assert driving_until(rig.io, targets, lambda: rig.emulator.state(1).setpoint == 2.0, 1.0)
+        driving_until(rig.io, targets, lambda: rig.io.read().ready, 1.0)
+        driving_until(rig.io, targets, lambda: rig.emulator.state(1).enabled, 1.0)
+        driving_until(rig.io, targets, lambda: rig.emulator.state(1).setpoint == 2.0, 1.0)
     finally:
         rig.close()
         threading.excepthook = previous_hook
@@ -227,16 +199,16 @@ def test_disable_sends_one_all_zero_heartbeat_then_none_and_enable_drives_again(
     assert dict(statuses(rig.io)['can_bus'].values)['enabled'] == 'false'
     after = time.monotonic()
     rig.io.set_enabled(True)
-    assert driving_until(rig.io, targets, lambda: all(
+    driving_until(rig.io, targets, lambda: all(
         rig.emulator.state(d).enabled for d in (1, 2, 3, 4)), 0.5)
     assert all(bits == protocol.heartbeat_bitfield([1, 2, 3, 4])
                for _, bits in heartbeats_since(rig.emulator, after))
-    assert driving_until(rig.io, targets, lambda: rig.emulator.state(1).setpoint == 3.0, 0.5)
+    driving_until(rig.io, targets, lambda: rig.emulator.state(1).setpoint == 3.0, 0.5)
 
 
 def test_a_write_stall_disables_every_spark_with_an_all_zero_heartbeat(rig):
     drive_for(rig.io, [ModuleTarget(0.0, 2.0)] * 2, 0.2)
-    assert wait_until(lambda: not rig.emulator.state(1).enabled, timeout=1.0)
+    wait_until(lambda: not rig.emulator.state(1).enabled, 1.0, 'device 1 disabled')
     disabled_at = rig.emulator.state(1).disabled_at
     zero_times = [t for t, bits in list(rig.emulator.heartbeats) if bits == 0]
     assert disabled_at in zero_times  # the explicit heartbeat did it, not the timeout
@@ -245,7 +217,7 @@ def test_a_write_stall_disables_every_spark_with_an_all_zero_heartbeat(rig):
 def test_close_sends_an_all_zero_heartbeat(rig):
     drive_for(rig.io, [ModuleTarget(0.0, 2.0)] * 2, 0.2)
     rig.io.close()
-    assert wait_until(lambda: not rig.emulator.state(1).enabled, timeout=0.5)
+    wait_until(lambda: not rig.emulator.state(1).enabled, 0.5, 'device 1 disabled')
     time_, bits = rig.emulator.heartbeats[-1]
     assert bits == 0
     assert all(rig.emulator.state(d).disabled_at == time_ for d in (1, 2, 3, 4))
@@ -254,31 +226,26 @@ def test_close_sends_an_all_zero_heartbeat(rig):
 # -- refused at start ------------------------------------------------------------------------
 
 def test_a_heartbeat_locked_device_is_refused_at_start_naming_it():
-    rig = Rig(overrides={4: {'heartbeat_locked': True}})
-    try:
+    with spark_io_rig(overrides={4: {'heartbeat_locked': True}}) as rig:
         with pytest.raises(SparkStartupError,
                            match=r'right_steer \(CAN id 4\).*PRIMARY_HEARTBEAT_LOCK'):
             rig.io.start()
-    finally:
-        rig.close()
 
 
 def test_two_devices_on_one_id_are_refused_at_start_naming_both():
-    rig = Rig(overrides={3: {'unique_id': 0x12345678, 'twin_unique_id': 0x0BADCAFE}})
-    try:
+    with spark_io_rig(overrides={3: {'unique_id': 0x12345678,
+                                     'twin_unique_id': 0x0BADCAFE}}) as rig:
         with pytest.raises(SparkStartupError) as raised:
             rig.io.start()
         message = str(raised.value)
         assert 'right_drive (CAN id 3)' in message and '2 devices' in message
         assert '0x12345678' in message and '0x0badcafe' in message
-    finally:
-        rig.close()
 
 
 # -- start-up cut short ----------------------------------------------------------------------
 
 def test_close_from_another_thread_during_start_aborts_it_cleanly():
-    rig = Rig(config=SparkDriveConfig(unique_id_wait=5.0))
+    rig = spark_io_rig(config=SparkDriveConfig(unique_id_wait=5.0))
     outcome = []
 
     def start():
@@ -291,7 +258,8 @@ def test_close_from_another_thread_during_start_aborts_it_cleanly():
     starter = threading.Thread(target=start)
     try:
         starter.start()
-        assert wait_until(lambda: rig.emulator.state(1).received.get('PARAMETER_WRITE', 0) > 2)
+        wait_until(lambda: rig.emulator.state(1).received.get('PARAMETER_WRITE', 0) > 2, 2.0,
+                   'parameter writes')
         rig.io.close()
         starter.join(timeout=5.0)
         assert not starter.is_alive()
@@ -306,7 +274,7 @@ def test_close_from_another_thread_during_start_aborts_it_cleanly():
 
 
 def test_close_from_a_signal_handler_during_start_makes_start_raise():
-    rig = Rig(config=SparkDriveConfig(unique_id_wait=5.0))
+    rig = spark_io_rig(config=SparkDriveConfig(unique_id_wait=5.0))
     previous = signal.signal(signal.SIGALRM, lambda *_: rig.io.close())
     try:
         signal.setitimer(signal.ITIMER_REAL, 0.3)

@@ -3,18 +3,14 @@
 import math
 import time
 
+from can_rig import (driving_until, FAST_UNIQUE_ID, measurements, ready, spark_io_rig,
+                     statuses)
 import pytest
 
 from swerve_icr_ros.drive.interface import ERROR, ModuleTarget
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.config import SparkDriveConfig
 from swerve_icr_ros.spark.parameter_writes import drive_configuration, steer_configuration
-from test_spark_drive_io import (driving_until, FAST_UNIQUE_ID, measurements, ready, Rig,
-                                 statuses)
-
-
-def make_rig(**kwargs):
-    return Rig(**kwargs)
 
 
 class RecordingLog:
@@ -56,8 +52,7 @@ def test_a_reset_device_is_reconfigured_and_driving_resumes(
         boot_time, status_timeout, reason):
     config = SparkDriveConfig(status_timeout=status_timeout, **FAST_UNIQUE_ID)
     log = RecordingLog()
-    rig = make_rig(config=config, logger=log)
-    try:
+    with spark_io_rig(config=config, logger=log) as rig:
         rig.io.start()
         started = time.monotonic()
         emulator = rig.emulator
@@ -68,15 +63,15 @@ def test_a_reset_device_is_reconfigured_and_driving_resumes(
             # turning, and the IO has seen the warning clear since it configured the device
             seen = rig.io.backend.feedback(3).seen.get('STATUS_1', -math.inf)
             return abs(emulator.state(3).output_velocity) > 1.0 and seen > started + 0.02
-        assert driving_until(rig.io, targets, running, 1.0)
+        driving_until(rig.io, targets, running, 1.0)
         before = measurements(rig.io)[1].drive_position
         emulator.reset(3, boot_time=boot_time)
         assert not holds_configuration(emulator, 3, drive_configuration(config))
         # every drive stops while the device is not configured; it stays disabled
-        assert driving_until(rig.io, targets, lambda: not ready(rig.io), 1.0)
-        assert driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 0.0, 0.5)
+        driving_until(rig.io, targets, lambda: not ready(rig.io), 1.0)
+        driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 0.0, 0.5)
         # configured again, verified, status frames on, 'has reset' cleared, healthy
-        assert driving_until(rig.io, targets, lambda: ready(rig.io), 2.0)
+        driving_until(rig.io, targets, lambda: ready(rig.io), 2.0)
         assert holds_configuration(emulator, 3, drive_configuration(config))
         state = emulator.state(3)
         assert state.enabled_statuses == 0b0111 and not state.has_reset
@@ -87,32 +82,29 @@ def test_a_reset_device_is_reconfigured_and_driving_resumes(
         assert status['right_drive']['configuration'] == 'configured'
         assert status['left_drive']['reconfigurations'] == '0'
         # driving resumes on both modules, the reset drive included (it coasted meanwhile)
-        assert driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 4.0
-                             and emulator.state(3).setpoint == -4.0, 1.0)
-        assert driving_until(rig.io, targets,
-                             lambda: emulator.state(3).output_velocity < -3.5, 1.0)
+        driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 4.0
+                      and emulator.state(3).setpoint == -4.0, 1.0)
+        driving_until(rig.io, targets,
+                      lambda: emulator.state(3).output_velocity < -3.5, 1.0)
         # the device's counter restarted at 0, the wheel angle the IO reports did not
         assert measurements(rig.io)[1].drive_position >= before - 0.05
-    finally:
-        rig.close()
 
 
 def test_a_reset_device_that_refuses_a_parameter_stays_in_error_and_drives_stay_stopped():
     config = SparkDriveConfig(reconfigure_retry=0.1, **FAST_UNIQUE_ID)
     log = RecordingLog()
-    rig = make_rig(config=config, logger=log)
-    try:
+    with spark_io_rig(config=config, logger=log) as rig:
         rig.io.start()
         emulator = rig.emulator
         targets = [ModuleTarget(0.3, 4.0)] * 2
-        assert driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 4.0, 1.0)
+        driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 4.0, 1.0)
         emulator.device(4).failing_parameter = int(protocol.Parameter.POSITION_PID_WRAP_ENABLE)
         emulator.reset(4, boot_time=0.02)
 
         def refused():
             return len(log.find('error', 'right_steer (CAN id 4)',
                                 'POSITION_PID_WRAP_ENABLE')) >= 2  # and retried
-        assert driving_until(rig.io, targets, refused, 2.0)
+        driving_until(rig.io, targets, refused, 2.0)
         status = statuses(rig.io)['right_steer']
         assert status.level == ERROR
         assert 'reconfiguring' in status.message
@@ -124,8 +116,6 @@ def test_a_reset_device_that_refuses_a_parameter_stays_in_error_and_drives_stay_
         assert emulator.state(2).enabled  # the others keep theirs
         # once the device takes the parameter, the next attempt succeeds
         emulator.device(4).failing_parameter = None
-        assert driving_until(rig.io, targets, lambda: ready(rig.io), 2.0)
+        driving_until(rig.io, targets, lambda: ready(rig.io), 2.0)
         assert holds_configuration(emulator, 4, steer_configuration(config))
-        assert driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 4.0, 1.0)
-    finally:
-        rig.close()
+        driving_until(rig.io, targets, lambda: emulator.state(1).setpoint == 4.0, 1.0)
