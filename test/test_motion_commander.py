@@ -163,35 +163,78 @@ def test_a_path_ends_at_its_last_pose():
         commander.follow_path([], robot.pose)
 
 
-def test_through_the_plant_with_lags_the_commands_keep_the_limits_and_arrive():
+class PlantLoop:
     """
-    The paper's goal through the core plant (steer 0.05 s and 6 rad/s, drive 0.1 s).
+    The commander driving the core plant (steer 0.05 s and 6 rad/s, drive 0.1 s) at 100 Hz.
 
     Wheels from u_tilde by eq. 21, 5-8, 11-12 and the robot-wide steer flip; the
-    alignment scale of each cycle goes into the next. Every command keeps Psi_max and
-    a_max * dt between consecutive commands; the robot ends within 1 mm and 1 mrad.
+    alignment scale of each cycle goes into the next. Every command is checked against
+    Psi_max and a_max * dt from the previous one.
     """
-    geometry = SwerveGeometry.paper_robot()
-    commander = MotionCommander(geometry, MotionConfig())
-    plant = SwervePlant(geometry, PlantConfig())
-    steering = SteerAngleOptimizer(geometry.module_count)
-    commander.go_to(Pose2D(1.0, 1.0, 1.0), plant.pose)
-    alignment, previous = 1.0, np.zeros(geometry.module_count)
-    for k in range(int(6.0 / DT)):
-        pose = plant.pose
-        step = commander.update(pose, k * DT, alignment)
+
+    def __init__(self, geometry, config):
+        """Start at the origin at rest."""
+        self.geometry = geometry
+        self.commander = MotionCommander(geometry, config)
+        self.plant = SwervePlant(geometry, PlantConfig())
+        self.steering = SteerAngleOptimizer(geometry.module_count)
+        self.alignment, self.previous, self.k = 1.0, np.zeros(geometry.module_count), 0
+        self.bound = config.max_wheel_acceleration * DT
+
+    def step(self):
+        """Run one cycle; return the plant's pose after it."""
+        geometry, pose = self.geometry, self.plant.pose
+        step = self.commander.update(pose, self.k * DT, self.alignment)
         u = master_input_from_twist(geometry.positions[geometry.master], pose.theta,
                                     step.u_tilde)
         velocities = rigid_point_velocities(geometry.points_from_master, pose.theta,
                                             complex(u[0], u[1]), u[2])
         speeds, angles = wheel_commands(velocities, pose.theta, geometry.wheel_radius)
-        drive, steer = steering.optimize(speeds, angles)
-        alignment = steer_alignment_scale(steer, plant.steer_angles,
-                                          np.array(speeds) >= steering.hold_speed)
+        drive, steer = self.steering.optimize(speeds, angles)
+        self.alignment = steer_alignment_scale(steer, self.plant.steer_angles,
+                                               np.array(speeds) >= self.steering.hold_speed)
         assert np.all(np.abs(drive) <= geometry.max_wheel_speed * (1 + 1e-9))
-        assert np.all(np.abs(np.abs(drive) - previous) <= 20.0 * DT * (1 + 1e-9))
-        previous = np.abs(drive)
-        plant.command(steer, drive)
-        plant.step(DT)
-    error = pose_error(Pose2D(1.0, 1.0, 1.0), plant.pose)
+        assert np.all(np.abs(np.abs(drive) - self.previous) <= self.bound * (1 + 1e-9))
+        self.previous = np.abs(drive)
+        self.plant.command(steer, drive)
+        self.plant.step(DT)
+        self.k += 1
+        return self.plant.pose
+
+
+def test_through_the_plant_with_lags_the_commands_keep_the_limits_and_arrive():
+    """The paper's goal: every command within the limits; within 1 mm and 1 mrad at 6 s."""
+    loop = PlantLoop(SwerveGeometry.paper_robot(), MotionConfig())
+    goal = Pose2D(1.0, 1.0, 1.0)
+    loop.commander.go_to(goal, loop.plant.pose)
+    line = goal.as_array() / np.linalg.norm(goal.as_array())
+    beyond = 0.0
+    for _ in range(int(6.0 / DT)):
+        beyond = max(beyond, -float(np.dot(pose_error(goal, loop.step()), line)))
+    error = pose_error(goal, loop.plant.pose)
+    assert math.hypot(error[0], error[1]) <= 1e-3 and abs(error[2]) <= 1e-3
+    assert beyond <= 1e-3                          # no overshoot beyond 1 mm
+
+
+def test_a_survey_path_through_the_plant_runs_straight_at_path_speed():
+    """2 m, a 90 degree corner, 1 m at 2 in/s: the issue's path, through the lagging plant."""
+    speed = 0.0508
+    loop = PlantLoop(SwerveGeometry.paper_robot(), MotionConfig(path_speed=speed))
+    trajectory = loop.commander.follow_path([(2.0, 0.0, 0.0), (2.0, 1.0, 0.0)],
+                                            loop.plant.pose)
+    corner, = trajectory.corner_times
+    rows = []
+    for _ in range(int((trajectory.duration + 2.0) / DT)):
+        pose = loop.step()
+        rows.append((loop.k * DT, pose.x, pose.y, pose.theta,
+                     math.hypot(*loop.plant.body_twist[:2])))
+    t, x, y, theta, linear = np.array(rows).T
+    first = (x > 0.1) & (x < 1.9) & (t < corner)
+    second = (y > 0.1) & (y < 0.9) & (t > corner)
+    for on, cross_track in ((first, y), (second, x - 2.0)):
+        assert math.sqrt(np.mean(cross_track[on] ** 2)) <= 1e-3
+        assert np.max(np.abs(cross_track[on])) <= 2e-3
+        assert np.all(np.abs(linear[on] - speed) <= 0.02 * speed)
+        assert np.max(np.abs(theta[on])) <= 2e-3
+    error = pose_error(Pose2D(2.0, 1.0, 0.0), loop.plant.pose)
     assert math.hypot(error[0], error[1]) <= 1e-3 and abs(error[2]) <= 1e-3
