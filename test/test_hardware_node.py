@@ -2,8 +2,9 @@
 The swerve_hardware node against emulated SPARK MAX devices on a python-can virtual bus.
 
 The node runs in this process (the virtual bus does not cross processes) in a private ROS
-context on this test process's domain, loopback only (conftest). The shutdown test runs
-the console script's main() and the emulator together in a child process.
+context on this test process's domain, loopback only (conftest), against the CAN rig of
+can_rig. The shutdown test runs the console script's main() and the emulator together in a
+child process (hardware_launcher.py).
 """
 
 import json
@@ -16,8 +17,8 @@ import sys
 import time
 import uuid
 
-import can
-from conftest import CONFIG, diagnostic_values, spin_until
+from can_rig import CanRig, DRIVE_IDS, GEOMETRY, OFFSETS, STEER_IDS
+from conftest import CONFIG, diagnostic_values, spin_until, wait_until
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
@@ -26,48 +27,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from swerve_icr_ros.core.kinematics import SwerveGeometry
 from swerve_icr_ros.core.se2 import quaternion_from_yaw
 from swerve_icr_ros.nodes.hardware_node import HardwareNode
 from swerve_icr_ros.nodes.ros_common import ERROR, module_commands_message, OK
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.drive_io import SparkStartupError
-from swerve_icr_ros.spark.emulator import (CIM_DRIVE, EmulatedSpark, PG71_STEER,
-                                           SparkMaxEmulator)
 
-GEOMETRY = SwerveGeometry.paper_robot()
-DRIVE_IDS = [1, 3, 5, 7]
-STEER_IDS = [2, 4, 6, 8]
-OFFSETS = [0.3, 1.2, 2.5, 4.0]  # where each emulated absolute sensor has its zero
 TWO_PI = 2 * math.pi
-
-
-def emulated_robot(overrides=None):
-    """Return the eight emulated SPARKs of the default robot."""
-    overrides = overrides or {}
-    devices = [EmulatedSpark(d, CIM_DRIVE, **overrides.get(d, {})) for d in DRIVE_IDS]
-    devices += [EmulatedSpark(d, PG71_STEER, analog_offset=offset, **overrides.get(d, {}))
-                for d, offset in zip(STEER_IDS, OFFSETS)]
-    return devices
-
-
-class Bench:
-    """Emulated SPARKs on a fresh virtual channel, and the parameters to reach them."""
-
-    def __init__(self, overrides=None):
-        self.channel = f'hardware-node-{uuid.uuid4().hex}'
-        self.bus = can.Bus(interface='virtual', channel=self.channel)
-        self.emulator = SparkMaxEmulator(self.bus, emulated_robot(overrides))
-        self.emulator.start()
-
-    def parameters(self, **extra):
-        values = {'can_interface': 'virtual', 'can_channel': self.channel,
-                  'steer_offsets': OFFSETS, 'start_enabled': True, **extra}
-        return [Parameter(name, value=value) for name, value in values.items()]
-
-    def close(self):
-        self.emulator.stop()
-        self.bus.shutdown()
+LAUNCHER = Path(__file__).with_name('hardware_launcher.py')
 
 
 class Probe:
@@ -101,15 +68,15 @@ class Probe:
 
 @pytest.fixture
 def bench():
-    bench = Bench()
-    yield bench
-    bench.close()
+    """Yield the emulated paper robot on a CAN rig of its own."""
+    with CanRig() as bench:
+        yield bench
 
 
 @pytest.fixture
 def running(bench, ros_context, executor):
     """Return (bench, hardware node, probe), all spinning in one executor."""
-    node = HardwareNode(context=ros_context, parameter_overrides=bench.parameters())
+    node = HardwareNode(context=ros_context, parameter_overrides=bench.node_parameters())
     probe = Probe(ros_context)
     executor.add_node(node)
     executor.add_node(probe.node)
@@ -239,15 +206,15 @@ def test_a_silent_spark_stops_every_drive_with_an_error_naming_it(running, execu
 def spin_commanding_until(executor, probe, steer, drive, condition, timeout, what,
                           rate=25.0):
     """Spin while publishing the same command at ``rate`` Hz until ``condition()``."""
-    deadline = time.monotonic() + timeout
     next_command = 0.0
-    while not condition():
-        if time.monotonic() > deadline:
-            pytest.fail(f'timed out after {timeout} s waiting for {what}')
+
+    def command_and_spin():
+        nonlocal next_command
         if time.monotonic() >= next_command:
             probe.command(steer, drive)
             next_command = time.monotonic() + 1.0 / rate
         executor.spin_once(timeout_sec=0.01)
+    wait_until(condition, timeout, what, step=command_and_spin)
 
 
 def test_a_reset_spark_is_reconfigured_and_driving_resumes(running, executor):
@@ -298,21 +265,18 @@ def test_a_faulted_spark_stops_every_drive(running, executor):
      r'rear_left_steer \(CAN id 2\).*POSITION_PID_WRAP_ENABLE'),
 ])
 def test_start_fails_naming_the_device_and_parameter(ros_context, overrides, pattern):
-    bench = Bench(overrides)
-    try:
+    with CanRig(overrides=overrides) as bench:
         with pytest.raises(SparkStartupError, match=pattern):
-            HardwareNode(context=ros_context, parameter_overrides=bench.parameters())
-    finally:
-        bench.close()
+            HardwareNode(context=ros_context, parameter_overrides=bench.node_parameters())
 
 
 def test_bad_parameters_are_named(bench, ros_context):
     with pytest.raises(ValueError, match='drive_can_ids needs 4 entries'):
         HardwareNode(context=ros_context,
-                     parameter_overrides=bench.parameters(drive_can_ids=[1, 3, 5]))
+                     parameter_overrides=bench.node_parameters(drive_can_ids=[1, 3, 5]))
     with pytest.raises(ValueError, match='must all differ'):
         HardwareNode(context=ros_context,
-                     parameter_overrides=bench.parameters(steer_can_ids=[2, 4, 6, 7]))
+                     parameter_overrides=bench.node_parameters(steer_can_ids=[2, 4, 6, 7]))
 
 
 def test_a_bus_that_cannot_open_fails_start_with_its_name(bench, ros_context):
@@ -322,76 +286,28 @@ def test_a_bus_that_cannot_open_fails_start_with_its_name(bench, ros_context):
             Parameter('can_channel', value='nocan9')])
 
 
-# The console script with its emulator in one child process, started with the package's
-# parameter file: the test signals it and reads what the emulated SPARKs did.
-LAUNCHER = """
-import json, sys, threading, time
-import can
-sys.path.insert(0, {test_dir!r})
-from test_hardware_node import emulated_robot, OFFSETS
-from swerve_icr_ros.nodes.hardware_node import main
-from swerve_icr_ros.spark.emulator import SparkMaxEmulator
-
-channel = sys.argv[1]
-bus = can.Bus(interface='virtual', channel=channel)
-emulator = SparkMaxEmulator(bus, emulated_robot())
-emulator.start()
-ids = range(1, 9)
-
-def report_running():
-    # Setpoints come from the node's timer: once they arrive, the node is spinning.
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:
-        states = [emulator.state(d) for d in ids]
-        if all(s.enabled and s.control != 'none' for s in states):
-            print('RUNNING', flush=True)
-            return
-        time.sleep(0.01)
-
-threading.Thread(target=report_running, daemon=True).start()
-try:
-    node = 'swerve_hardware:'  # node-specific, as the file's section is
-    main(['--ros-args', '--params-file', {config!r}, '-p', node + 'can_interface:=virtual',
-          '-p', node + 'can_channel:=' + channel,
-          '-p', node + 'steer_offsets:=' + str(OFFSETS), '-p', node + 'start_enabled:=true'])
-    code = 0
-except SystemExit as end:
-    code = end.code
-stopped = time.monotonic()
-while any(emulator.state(d).enabled for d in ids) and time.monotonic() - stopped < 1.0:
-    time.sleep(0.005)
-print('STATES ' + json.dumps({{
-    'disabled_after': time.monotonic() - stopped,
-    'enabled': [emulator.state(d).enabled for d in ids],
-    'drive_setpoints': [emulator.state(d).setpoint for d in (1, 3, 5, 7)]}}), flush=True)
-emulator.stop()
-bus.shutdown()
-sys.exit(code)
-"""
-
-
 def read_until(process, text, timeout):
     """Read the child's output lines until one contains ``text``; return them all."""
     lines = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+
+    def read_a_line():
         ready, _, _ = select.select([process.stdout], [], [], 0.1)
         if ready:
             line = process.stdout.readline()
             if not line:
-                break
+                pytest.fail(f'the child ended before "{text}"; output:\n{"".join(lines)}')
             lines.append(line)
-            if text in line:
-                return lines
-    pytest.fail(f'no "{text}" within {timeout} s; output:\n{"".join(lines)}')
+            return text in line
+        return False
+    wait_until(read_a_line, timeout, lambda: f'"{text}"; output:\n{"".join(lines)}', step=0)
+    return lines
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_signal_zeroes_setpoints_then_every_spark_disables(domain_env, signum):
-    script = LAUNCHER.format(test_dir=str(Path(__file__).parent), config=str(CONFIG))
     process = subprocess.Popen(
-        [sys.executable, '-c', script, f'shutdown-{uuid.uuid4().hex}'], env=domain_env,
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        [sys.executable, str(LAUNCHER), f'shutdown-{uuid.uuid4().hex}', str(CONFIG)],
+        env=domain_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         read_until(process, 'RUNNING', 20.0)
         process.send_signal(signum)
@@ -430,12 +346,12 @@ def test_controller_drives_the_emulated_robot_to_a_goal(running, executor, ros_c
         return (math.hypot(pose.position.x - 0.3, pose.position.y - 0.2) < 0.015
                 and abs(yaw - 0.3) < 0.015 and abs(probe.odom[-1].twist.twist.linear.x) < 0.01)
 
-    deadline = time.monotonic() + 15.0
-    while not at_goal():
-        assert time.monotonic() < deadline, f'not at the goal: {probe.odom[-1].pose.pose}'
+    def publish_goal_and_spin():
         probe.goals.publish(goal)  # until the controller has it; it ignores repeats
         for _ in range(10):
             executor.spin_once(timeout_sec=0.01)
+    wait_until(at_goal, 15.0, lambda: f'the goal; at {probe.odom[-1].pose.pose}',
+               step=publish_goal_and_spin)
     # the odometry came from the emulated wheels: every one of them turned
     for device in DRIVE_IDS:
         assert abs(bench.emulator.state(device).output_angle) * GEOMETRY.wheel_radius > 0.05
@@ -474,7 +390,7 @@ def test_enable_false_disables_every_spark_and_true_drives_again(running, execut
 def test_the_real_robot_starts_disabled(bench, ros_context, executor):
     """Without start_enabled the SPARKs get no heartbeat: commands do not move them."""
     node = HardwareNode(context=ros_context,
-                        parameter_overrides=bench.parameters(start_enabled=False))
+                        parameter_overrides=bench.node_parameters(start_enabled=False))
     probe = Probe(ros_context)
     executor.add_node(node)
     executor.add_node(probe.node)
