@@ -65,14 +65,15 @@ class CanRig:
     A fresh virtual CAN channel with emulated SPARKs on it, and the ends opened onto it.
 
     The emulator emulates ``devices``, by default :func:`emulated_devices` of ``modules``
-    with ``overrides``. ``open_io()`` puts a SparkDriveIO of ``modules`` on its own end
-    (``io``, ``io_bus``); ``node_parameters()`` are what a swerve_hardware node needs to
-    reach the rig. ``close()`` (or leaving a ``with`` block) closes the IO, stops the
-    emulator and shuts every end down.
+    with ``overrides``. With ``client``, ``rig.client`` is a raw end opened before the
+    emulator starts (it sees every frame from power-on). ``open_io()`` puts a SparkDriveIO
+    of ``modules`` on its own end (``io``, ``io_bus``); ``node_parameters()`` are what a
+    swerve_hardware node needs to reach the rig. ``close()`` (or leaving a ``with`` block)
+    closes the IO, stops the emulator and shuts every end down.
     """
 
     def __init__(self, modules=PAPER_MODULES, overrides=None, *, devices=None,
-                 unique_id_period=1.0, channel=None):
+                 unique_id_period=1.0, channel=None, client=False):
         """Start the emulator on ``channel`` (None: a new one of this rig's own)."""
         self.modules = tuple(modules)
         self.channel = channel or f'can-rig-{uuid.uuid4().hex}'
@@ -81,7 +82,9 @@ class CanRig:
         self._buses = []
         if devices is None:
             devices = emulated_devices(self.modules, overrides)
-        self.emulator = SparkMaxEmulator(self.open_bus(), devices,
+        emulator_bus = self.open_bus()
+        self.client = self.open_bus() if client else None
+        self.emulator = SparkMaxEmulator(emulator_bus, devices,
                                          unique_id_period=unique_id_period)
         self.emulator.start()
 

@@ -9,12 +9,13 @@ import time
 import uuid
 
 import can
+from can_rig import CanRig
+from conftest import wait_until
 import pytest
 
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.backend import ParameterWrite
-from swerve_icr_ros.spark.emulator import (CIM_DRIVE, EmulatedSpark, HEARTBEAT_TIMEOUT,
-                                           SparkMaxEmulator)
+from swerve_icr_ros.spark.emulator import CIM_DRIVE, EmulatedSpark, HEARTBEAT_TIMEOUT
 from swerve_icr_ros.spark.emulator_main import build_devices, parse_args, reset_schedule
 from swerve_icr_ros.spark.protocol import FRAMES, Parameter
 from swerve_icr_ros.spark.spark_max import SparkMaxBackend
@@ -25,15 +26,8 @@ DEVICE = 7
 @pytest.fixture
 def buses():
     """Yield an emulated drive SPARK and a raw bus on a fresh virtual channel."""
-    channel = f'spark-emulator-test-{uuid.uuid4().hex}'
-    emulator_bus = can.Bus(interface='virtual', channel=channel)
-    client = can.Bus(interface='virtual', channel=channel)
-    emulator = SparkMaxEmulator(emulator_bus, [EmulatedSpark(DEVICE, CIM_DRIVE)])
-    emulator.start()
-    yield emulator, client
-    emulator.stop()
-    client.shutdown()
-    emulator_bus.shutdown()
+    with CanRig(devices=[EmulatedSpark(DEVICE, CIM_DRIVE)], client=True) as rig:
+        yield rig.emulator, rig.client
 
 
 def send(bus, name, device=DEVICE, **values):
@@ -58,22 +52,15 @@ def collect(bus, seconds):
 
 
 def receive(bus, name, timeout=1.0):
-    """Return the decoded values of the next ``name`` frame, or None."""
+    """Return the decoded values of the next ``name`` frame; fail after ``timeout`` s."""
     spec = FRAMES[name]
-    end = time.monotonic() + timeout
-    while (remaining := end - time.monotonic()) > 0:
-        message = bus.recv(timeout=remaining)
+
+    def next_frame():
+        message = bus.recv(timeout=0.01)
         if message is not None and message.arbitration_id == spec.arbitration_id(DEVICE):
             return spec.decode(message.data)
-    return None
-
-
-def wait_for(predicate, timeout=1.0):
-    """Poll ``predicate`` until it is true or ``timeout`` s have passed; return its value."""
-    deadline = time.monotonic() + timeout
-    while not (value := predicate()) and time.monotonic() < deadline:
-        time.sleep(0.005)
-    return value
+        return None
+    return wait_until(next_frame, timeout, f'a {name} frame', step=0)
 
 
 def test_status_0_and_1_from_power_on_2_and_3_once_enabled(buses):
@@ -146,8 +133,7 @@ def test_heartbeat_rule_and_velocity_lag(buses):
     assert 0.4 * 3000 < rpm_at_tau < 0.85 * 3000  # first-order lag: 63 % at tau
     assert emulator.state(DEVICE).motor_rpm == pytest.approx(3000.0, rel=0.01)
     last_beat = time.monotonic()
-    while emulator.state(DEVICE).enabled and time.monotonic() - last_beat < 1.0:
-        time.sleep(0.005)
+    wait_until(lambda: not emulator.state(DEVICE).enabled, 1.0, step=0.005, fail=False)
     disabled_after = time.monotonic() - last_beat
     assert HEARTBEAT_TIMEOUT - 0.03 <= disabled_after <= HEARTBEAT_TIMEOUT + 0.1
     time.sleep(0.3)
@@ -233,7 +219,7 @@ def test_reset_loses_the_configuration_goes_quiet_and_reports_has_reset(buses):
     has_reset = protocol.HAS_RESET_WARNING
     assert receive(client, 'STATUS_1')['ACTIVE_WARNINGS'] == has_reset  # from power-on
     send(client, 'CLEAR_FAULTS')
-    assert wait_for(lambda: not emulator.state(DEVICE).has_reset)
+    wait_until(lambda: not emulator.state(DEVICE).has_reset, 1.0, 'has_reset cleared', step=0.005)
     bits = protocol.parameter_to_bits(Parameter.P_0, 0.25)
     send(client, 'PARAMETER_WRITE', PARAMETER_ID=int(Parameter.P_0), VALUE=bits)
     send(client, 'SET_STATUSES_ENABLED', MASK=0b0100, ENABLED_BITFIELD=0b0100)
@@ -246,8 +232,7 @@ def test_reset_loses_the_configuration_goes_quiet_and_reports_has_reset(buses):
     assert state.parameters[Parameter.P_0] == 0.0 and state.enabled_statuses == 0b0011
     assert state.has_reset and state.resets == 1
     # quiet while it boots (after the frames already on their way): no frame, no answer
-    while client.recv(timeout=0.03) is not None:
-        pass
+    wait_until(lambda: client.recv(timeout=0.03) is None, 1.0, 'a quiet bus', step=0)
     assert time.monotonic() - reset_at < 0.12
     send(client, 'PARAMETER_WRITE', PARAMETER_ID=int(Parameter.P_0), VALUE=bits)
     assert client.recv(timeout=1.0) is not None
@@ -257,7 +242,7 @@ def test_reset_loses_the_configuration_goes_quiet_and_reports_has_reset(buses):
     assert values['ACTIVE_WARNINGS'] == has_reset and values['STICKY_WARNINGS'] == has_reset
     assert 'STATUS_2' not in collect(client, 0.1)  # off again, as from power-on
     send(client, 'CLEAR_FAULTS')
-    assert wait_for(lambda: not emulator.state(DEVICE).has_reset)
+    wait_until(lambda: not emulator.state(DEVICE).has_reset, 1.0, 'has_reset cleared', step=0.005)
 
 
 def heartbeat(client, devices):
@@ -268,22 +253,21 @@ def heartbeat(client, devices):
 def test_a_heartbeat_without_the_bit_disables_at_once(buses):
     emulator, client = buses
     heartbeat(client, [DEVICE])
-    assert wait_for(lambda: emulator.state(DEVICE).enabled)
+    wait_until(lambda: emulator.state(DEVICE).enabled, 1.0, 'enabled', step=0.005)
     assert math.isnan(emulator.state(DEVICE).disabled_at)
     heartbeat(client, [])
-    assert wait_for(lambda: not emulator.state(DEVICE).enabled, timeout=0.05)
+    wait_until(lambda: not emulator.state(DEVICE).enabled, 0.05, 'disabled', step=0.005)
     when = emulator.state(DEVICE).disabled_at
     assert emulator.heartbeats[-1] == (when, 0)  # disabled by that very frame
     heartbeat(client, [DEVICE])
-    assert wait_for(lambda: emulator.state(DEVICE).enabled)
+    wait_until(lambda: emulator.state(DEVICE).enabled, 1.0, 'enabled', step=0.005)
 
 
 def test_a_heartbeat_locked_device_says_so_and_ignores_our_heartbeat(buses):
     emulator, client = buses
     emulator.device(DEVICE).heartbeat_locked = True
-    values = receive(client, 'STATUS_0')
-    while not values['PRIMARY_HEARTBEAT_LOCK']:  # frames sent before the switch
-        values = receive(client, 'STATUS_0')
+    wait_until(lambda: receive(client, 'STATUS_0')['PRIMARY_HEARTBEAT_LOCK'], 1.0,
+               'a STATUS_0 with PRIMARY_HEARTBEAT_LOCK', step=0)  # after those sent before
     for _ in range(5):
         heartbeat(client, [DEVICE])
         time.sleep(0.01)
@@ -291,18 +275,18 @@ def test_a_heartbeat_locked_device_says_so_and_ignores_our_heartbeat(buses):
 
 
 def test_unique_ids_are_broadcast_and_a_twin_answers_too():
-    channel = f'spark-emulator-test-{uuid.uuid4().hex}'
-    with can.Bus(interface='virtual', channel=channel) as emulator_bus, \
-            can.Bus(interface='virtual', channel=channel) as client, \
-            SparkMaxEmulator(emulator_bus, [EmulatedSpark(DEVICE, twin_unique_id=0xBEEF)],
-                             unique_id_period=0.05):
+    with CanRig(devices=[EmulatedSpark(DEVICE, twin_unique_id=0xBEEF)], unique_id_period=0.05,
+                client=True) as rig:
+        client = rig.client
         ids = set()
-        end = time.monotonic() + 0.5
         spec = FRAMES['UNIQUE_ID_BROADCAST']
-        while time.monotonic() < end and len(ids) < 2:
+
+        def two_ids():
             message = client.recv(timeout=0.1)
             if message is not None and message.arbitration_id == spec.arbitration_id(DEVICE):
                 ids.add(spec.decode(message.data)['UNIQUE_ID'])
+            return len(ids) >= 2
+        wait_until(two_ids, 0.5, lambda: f'two unique ids, got {ids}', step=0)
         assert ids == {0x5A000000 + DEVICE, 0xBEEF}
         # two devices, two answers to one request
         request = FRAMES['GET_FIRMWARE_VERSION']
@@ -316,14 +300,12 @@ def test_a_payload_override_replaces_the_status_data(buses):
     emulator, client = buses
     emulator.device(DEVICE).payload_override['STATUS_0'] = lambda: b'\xff' * 8
     spec = FRAMES['STATUS_0']
-    end = time.monotonic() + 0.5
-    while time.monotonic() < end:
+
+    def overridden():
         message = client.recv(timeout=0.1)
-        if message is not None and message.arbitration_id == spec.arbitration_id(DEVICE) \
-                and bytes(message.data) == b'\xff' * 8:
-            break
-    else:
-        pytest.fail('no overridden STATUS_0')
+        return (message is not None and message.arbitration_id == spec.arbitration_id(DEVICE)
+                and bytes(message.data) == b'\xff' * 8)
+    wait_until(overridden, 0.5, 'an overridden STATUS_0', step=0)
 
 
 def test_a_reset_reloads_the_flash_contents_not_the_factory_defaults(buses):
@@ -331,7 +313,8 @@ def test_a_reset_reloads_the_flash_contents_not_the_factory_defaults(buses):
     emulator.device(DEVICE).flash = {int(Parameter.P_0): 0.125}
     bits = protocol.parameter_to_bits(Parameter.P_0, 0.25)
     send(client, 'PARAMETER_WRITE', PARAMETER_ID=int(Parameter.P_0), VALUE=bits)
-    assert wait_for(lambda: emulator.state(DEVICE).parameters[Parameter.P_0] == 0.25)
+    wait_until(lambda: emulator.state(DEVICE).parameters[Parameter.P_0] == 0.25, 1.0,
+               'P_0 written', step=0.005)
     emulator.reset(DEVICE, boot_time=0.01)
     state = emulator.state(DEVICE)
     assert state.parameters[Parameter.P_0] == 0.125  # burnt value, not written, not factory
