@@ -4,7 +4,9 @@ Shared fixtures for the ROS tests: a private context, a domain of our own, a pro
 Every test process talks on its own ROS domain (100..199, derived from the pid, so that
 parallel pytest processes do not hear each other) and only over loopback. Nodes under test
 are created in a private rclpy Context; subprocesses get the same domain through their
-environment. Waiting is always on a condition with a deadline, never a blind sleep.
+environment. Waiting is always on a condition with a deadline, never a blind sleep: one
+``wait_until`` (``spin_until`` is it, spinning an executor between checks). The emulated
+SPARK robot and its CAN rig live in can_rig.py.
 """
 
 import math
