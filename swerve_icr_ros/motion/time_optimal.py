@@ -130,7 +130,7 @@ class TimeOptimalPlanner:
         """Return (X, c, c'): the velocity-limit curve x = s_dot^2 <= X(s) and the factors."""
         c, cp = self.speed_factors(q0, delta, s)
         fastest = np.max(c, axis=1)
-        with np.errstate(divide='ignore'):
+        with np.errstate(divide='ignore', over='ignore'):   # a line that barely moves: inf
             limit = np.where(fastest > 0.0, (self.geometry.max_wheel_speed / fastest) ** 2,
                              np.inf)
         limit = _below_chords(limit, s)
