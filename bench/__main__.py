@@ -8,7 +8,7 @@ machines this runs on are shared and absolute times move with their load.
 import importlib
 import sys
 
-BENCHMARKS = ('bench.compute', 'bench.latency', 'bench.bus_load')
+BENCHMARKS = ('bench.compute', 'bench.latency', 'bench.cpu', 'bench.bus_load')
 
 
 def main() -> int:

@@ -56,14 +56,16 @@ class _Probe:
         self.odom_pub = node.create_publisher(Odometry, 'odom', 100)
         self.goal_pub = node.create_publisher(PoseStamped, 'goal_pose', 10)
         self.answers = {}
+        self.driving = False
         self.lock = threading.Lock()
         node.create_subscription(JointState, 'module_commands', self._on_command, 1000)
 
     def _on_command(self, msg) -> None:
-        """Record the arrival time of a command by the stamp it answers."""
+        """Record the arrival time of a command by the stamp it answers, and if it drives."""
         now = time.time_ns()
         with self.lock:
             self.answers[self._stamp_ns(msg.header.stamp)] = now
+            self.driving = any(v != 0.0 for v in msg.velocity if v == v)
 
     def publish_odometry(self) -> int:
         """Publish odometry at the origin stamped now; return the stamp in ns."""
@@ -142,12 +144,13 @@ def run() -> str:
     spinner.start()
     try:
         deadline = time.monotonic() + 30.0
-        while not probe.answers:   # the controller is up and answering
+        while not probe.driving:   # the controller is up, has odometry, tracks the goal
             if child.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError('the controller did not answer odometry within 30 s')
-            probe.goal_pub.publish(goal_message(100.0, 100.0, 3.0, 'odom',
-                                                node.get_clock().now().to_msg()))
+                raise RuntimeError('the controller did not drive to the goal within 30 s')
             probe.publish_odometry()
+            if probe.answers:   # a goal needs valid odometry first; far, inside the workspace
+                probe.goal_pub.publish(goal_message(40.0, 40.0, 3.0, 'odom',
+                                                    node.get_clock().now().to_msg()))
             time.sleep(0.05)
         # One discarded second first: the controller's first tracking cycles (imports,
         # caches, DDS matching of the answer) are not the steady state being measured.

@@ -32,6 +32,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -49,15 +50,18 @@ from swerve_icr_ros.motion.supervisor import GoalStatus, Supervisor, SupervisorC
 from swerve_icr_ros.nodes.markers import controller_markers
 from swerve_icr_ros.nodes.ros_common import (
     coerce, declare_configs, diagnostic_status, module_commands_message, OK,
-    pose_from_message, run_node, stamp_key, stamp_ns, WARN)
+    pose_from_message, publisher, run_node, stamp_key, stamp_ns, WARN)
 # visualization_msgs sorts after swerve_icr_ros: the lint's import order is alphabetical.
 from visualization_msgs.msg import MarkerArray
 
 #: Watchdog period (s) unless odom_timeout is shorter than twice this.
-WATCHDOG_PERIOD = 0.05
+WATCHDOG_PERIOD = 0.1
 
 #: Seconds between ~/markers messages: enough for a person watching RViz.
 MARKERS_PERIOD = 0.2
+
+#: Seconds between checks for another publisher on module_commands.
+COMMANDERS_PERIOD = 1.0
 
 #: The parameters that may change at run time, by name.
 TUNABLE = {spec.name: spec for spec in parameter_specs(ControllerConfig)
@@ -115,6 +119,7 @@ class ControllerNode(Node):
         self._last_state = controller.state
         self._output = controller.hold()
         self._last_diagnostics_ns = 0
+        self._ticks = 0
         self._wire()
         self.get_logger().info(
             f'master {self.geometry.names[self.geometry.master]}, k_p = '
@@ -123,21 +128,24 @@ class ControllerNode(Node):
 
     def _wire(self) -> None:
         """Create the publishers, subscriptions, service, timers and parameter callbacks."""
-        self.command_pub = self.create_publisher(JointState, 'module_commands', 10)
-        self.icr_pub = self.create_publisher(PointStamped, '~/icr', 10)
-        self.status_pub = self.create_publisher(GoalStatusArray, '~/goal_status', STATUS_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
-        self.create_publisher(String, 'robot_description', STATUS_QOS).publish(
+        self.command_pub = publisher(self, JointState, 'module_commands')
+        self.icr_pub = publisher(self, PointStamped, '~/icr')
+        self.status_pub = publisher(self, GoalStatusArray, '~/goal_status', STATUS_QOS)
+        self.diagnostics_pub = publisher(self, DiagnosticArray, '/diagnostics')
+        self.markers_pub = publisher(self, MarkerArray, '~/markers')
+        publisher(self, String, 'robot_description', STATUS_QOS).publish(
             String(data=robot_description(self.geometry, self.frames.base_frame)))
         self.create_subscription(Odometry, 'odom', self._on_odometry, 10)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, 10)
+        # The publishers of goals (RViz, send_goal) and joint_states log QoS mismatches.
+        quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10,
+                                 event_callbacks=quiet)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, 10,
+                                 event_callbacks=quiet)
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.watchdog_period = min(WATCHDOG_PERIOD, self.timing.odom_timeout / 2.0)
+        # One timer for the watchdog, diagnostics, markers and the commander check.
         self.create_timer(self.watchdog_period, self._on_watchdog, clock=self.steady)
-        self.create_timer(1.0, self._check_commanders, clock=self.steady)
-        self.create_timer(MARKERS_PERIOD, self._publish_markers, clock=self.steady)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -257,8 +265,13 @@ class ControllerNode(Node):
     # ---- timers: watchdog, other commanders, diagnostics --------------------------------
 
     def _on_watchdog(self) -> None:
-        """Stop the robot and abort the goal while odometry is missing; diagnostics."""
+        """Stop the robot while odometry is missing; diagnostics, markers, commanders."""
         now = self.steady.now().nanoseconds
+        self._ticks += 1
+        if self._ticks % max(1, round(MARKERS_PERIOD / self.watchdog_period)) == 0:
+            self._publish_markers()
+        if self._ticks % max(1, round(COMMANDERS_PERIOD / self.watchdog_period)) == 0:
+            self._check_commanders()
         stale = (self._last_odom_ns is None
                  or now - self._last_odom_ns > self.timing.odom_timeout * 1e9)
         if stale:

@@ -26,7 +26,7 @@ from swerve_icr_ros.drive.interface import DriveIO, ERROR, OK, WARN
 from swerve_icr_ros.drive.loop import DriveLoop, DriveLoopConfig, DriveSample
 from swerve_icr_ros.nodes.ros_common import (
     declare_configs, diagnostic_status, joint_state_message, ModuleCommandInput,
-    odometry_message, transform_message)
+    odometry_message, publisher, transform_message)
 from tf2_msgs.msg import TFMessage
 
 #: Seconds between /diagnostics messages (and at once on a change of state).
@@ -58,15 +58,17 @@ class DriveNode(Node):
     def start_drive(self, io: DriveIO, rate: float, start_pose) -> None:
         """Build the drive loop on ``io``, the topics, and the timer at ``rate`` Hz."""
         self.loop = DriveLoop(self.geometry, io, self.loop_config, start_pose)
-        self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
-        self.odom_pub = self.create_publisher(Odometry, 'odom', 10)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.tf_pub = (self.create_publisher(TFMessage, '/tf', 100)
+        self.joint_pub = publisher(self, JointState, 'joint_states')
+        self.odom_pub = publisher(self, Odometry, 'odom')
+        self.diagnostics_pub = publisher(self, DiagnosticArray, '/diagnostics')
+        self.tf_pub = (publisher(self, TFMessage, '/tf', 100)
                        if self.loop_config.publish_tf else None)
         self.commands = ModuleCommandInput(self, self.geometry, self.loop.command,
                                            self.steady)
         self.create_service(SetBool, '~/enable', self._on_enable)
-        self.create_timer(COMMANDER_CHECK_PERIOD, self._check_commanders, clock=self.steady)
+        # One timer: the commander check runs every few ticks (each timer costs CPU).
+        self._check_every = max(1, round(COMMANDER_CHECK_PERIOD * rate))
+        self._timer_ticks = 0
         self.create_timer(1.0 / rate, self._on_tick, clock=self.steady)
         if not self.loop.enabled:
             service = self.resolve_service_name('~/enable')
@@ -111,6 +113,9 @@ class DriveNode(Node):
     def _on_tick(self) -> None:
         """Tick the drive loop once and publish what it measured."""
         now = self.steady.now().nanoseconds
+        self._timer_ticks += 1
+        if self._timer_ticks % self._check_every == 0:
+            self._check_commanders()
         if not self.ready_to_tick(now):
             return
         sample = self.loop.tick(now)

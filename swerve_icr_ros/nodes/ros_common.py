@@ -16,6 +16,7 @@ from geometry_msgs.msg import Quaternion
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -29,6 +30,19 @@ from swerve_icr_ros.drive.interface import ModuleMeasurement, ModuleTarget
 
 #: diagnostic_msgs levels as plain ints (DiagnosticStatus uses bytes).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+def publisher(node: Node, msg_type, topic: str, qos=10):
+    """
+    Create a publisher without QoS event handlers.
+
+    rclpy gives every publisher handlers that log an incompatible QoS, and the executor
+    waits on each of them with every message it handles (about a third of a small node's
+    CPU). The subscribing side logs the same incompatibility, so the publisher's are dropped.
+    """
+    return node.create_publisher(
+        msg_type, topic, qos,
+        event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
 
 
 def declare(node: Node, spec: ParameterSpec):

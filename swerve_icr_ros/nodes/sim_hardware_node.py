@@ -21,7 +21,7 @@ from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.core.plant import PlantConfig, SwervePlant
 from swerve_icr_ros.drive.sim_io import SimConfig, SimDriveIO, SimDriveLoopConfig
 from swerve_icr_ros.nodes.drive_node import DriveNode
-from swerve_icr_ros.nodes.ros_common import odometry_message, run_node
+from swerve_icr_ros.nodes.ros_common import odometry_message, publisher, run_node
 
 
 class SimHardwareNode(DriveNode):
@@ -38,8 +38,8 @@ class SimHardwareNode(DriveNode):
         self.ticks = 0
         self._odom_stamp = None
         self._odom_ns = 0
-        self.truth_pub = self.create_publisher(Odometry, 'sim/ground_truth', 10)
-        self.clock_pub = (self.create_publisher(ClockMessage, '/clock', 10)
+        self.truth_pub = publisher(self, Odometry, 'sim/ground_truth')
+        self.clock_pub = (publisher(self, ClockMessage, '/clock')
                           if self.sim.publish_clock else None)
         io = SimDriveIO(plant, self.sim.dt_ns * 1e-9)
         self.start_drive(io, self.sim.update_rate * self.sim.real_time_factor,
