@@ -13,6 +13,8 @@ from swerve_icr_ros.nodes.controller_node import ControllerNode
 
 PAPER = SwerveGeometry.paper_robot()
 N = PAPER.module_count
+#: The paper's law exactly: no planned reference, no acceleration limit worth the name.
+PAPER_LAW = {'motion_profile': 'paper', 'max_wheel_acceleration': 1e4}
 
 
 def command_after(probe, spin, pose=(0.0, 0.0, 0.0)):
@@ -51,7 +53,7 @@ def test_contract_joint_names_and_idle_hold(make_node, probe, spin):
 
 def test_goal_commands_are_the_master_slave_law(make_node, probe, spin):
     """The first command to the paper's goal is u = G^-1 k_p (x_d - x) at every wheel."""
-    make_node(ControllerNode, kp=0.4714, steer_alignment=False)
+    make_node(ControllerNode, kp=0.4714, steer_alignment=False, **PAPER_LAW)
     command_after(probe, spin)
     assert goal_verdict(probe, spin, 1.0, 1.0, 1.0) == 'accepted'
     msg = command_after(probe, spin)
@@ -103,7 +105,8 @@ def test_empty_frame_goal_is_accepted(make_node, probe, spin):
 
 def test_goal_reached_holds_steer(make_node, probe, spin):
     """At the goal the drive is zero and the steer angles stay at their last command."""
-    make_node(ControllerNode, odometry_jump_margin=1.0)   # the probe moves the robot at will
+    # the probe moves the robot at will
+    make_node(ControllerNode, odometry_jump_margin=1.0, **PAPER_LAW)
     command_after(probe, spin)
     assert goal_verdict(probe, spin, 0.5, 0.0, 0.0) == 'accepted'
     moving = command_after(probe, spin, (0.4, 0.0, 0.0))
@@ -168,7 +171,7 @@ def joint_states(angles):
 @pytest.mark.parametrize('alignment', [True, False])
 def test_steer_alignment_uses_fresh_joint_states(make_node, probe, spin, alignment):
     """Wheels measured 90 degrees off their command: no drive with alignment, full without."""
-    make_node(ControllerNode, steer_alignment=alignment)
+    make_node(ControllerNode, steer_alignment=alignment, **PAPER_LAW)
     command_after(probe, spin)
     # A pure translation along x: every steer angle 0.
     assert goal_verdict(probe, spin, 1.0, 0.0, 0.0) == 'accepted'

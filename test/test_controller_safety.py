@@ -10,7 +10,7 @@ from std_srvs.srv import Trigger
 from swerve_icr_ros.core.kinematics import SwerveGeometry
 from swerve_icr_ros.nodes.controller_node import ControllerNode
 from swerve_icr_ros.nodes.send_goal import goal_message
-from test_controller_node import command_after, goal_verdict
+from test_controller_node import command_after, goal_verdict, PAPER_LAW
 
 N = SwerveGeometry.paper_robot().module_count
 
@@ -100,7 +100,7 @@ def status_subscription(probe, statuses, depth=10):
 
 def test_goal_status_transitions_and_late_subscriber(make_node, probe, spin):
     """ACCEPTED, EXECUTING, SUCCEEDED on ~/goal_status; a late subscriber gets the last."""
-    node = make_node(ControllerNode, odometry_jump_margin=1.0)
+    node = make_node(ControllerNode, odometry_jump_margin=1.0, **PAPER_LAW)
     statuses = []
     status_subscription(probe, statuses)
     spin(lambda: node.status_pub.get_subscription_count() > 0, 5.0, 'the status subscriber')
@@ -116,21 +116,36 @@ def test_goal_status_transitions_and_late_subscriber(make_node, probe, spin):
     assert late == [GoalStatus.STATUS_SUCCEEDED]
 
 
-def test_cancel_stops_and_reports_canceled(make_node, probe, spin):
-    """~/cancel drops the goal: zero drive, CANCELED; with nothing to cancel it says so."""
-    make_node(ControllerNode)
+def speed_and_time(probe, msg):
+    """Return (the fastest |drive| of a command, its stamp in s)."""
+    from conftest import stamp_seconds
+    return max(abs(v) for v in probe.drive_speeds(msg)), stamp_seconds(msg.header.stamp)
+
+
+def test_cancel_decelerates_to_rest_and_reports_canceled(make_node, probe, spin):
+    """~/cancel: CANCELED, the drives slow to zero within max_wheel_acceleration; again: no."""
+    make_node(ControllerNode, motion_profile='paper', max_wheel_acceleration=20.0)
     statuses = []
     status_subscription(probe, statuses)
     client = probe.node.create_client(Trigger, 'swerve_controller/cancel')
     command_after(probe, spin)
     assert goal_verdict(probe, spin, 1.0, 0.0, 0.0) == 'accepted'
-    assert max(abs(v) for v in probe.drive_speeds(command_after(probe, spin))) > 0.1
+    spin(lambda: speed_and_time(probe, command_after(probe, spin))[0] > 1.0, 10.0,
+         'the drives at speed (ramping at 20 rad/s^2)')
     spin(client.service_is_ready, 5.0, 'the cancel service')
     future = client.call_async(Trigger.Request())
     spin(future.done, 5.0, 'the cancel answer')
     assert future.result().success
-    assert probe.drive_speeds(command_after(probe, spin)) == [0.0] * N
     spin(lambda: statuses and statuses[-1] == GoalStatus.STATUS_CANCELED, 5.0, 'CANCELED')
+    last_speed, last_time = speed_and_time(probe, probe.commands[-1])
+    for _ in range(2000):
+        speed, now = speed_and_time(probe, command_after(probe, spin))
+        assert speed <= last_speed + 1e-9   # never faster again
+        assert last_speed - speed <= 20.0 * (now - last_time) * 1.01 + 1e-9   # the limit
+        last_speed, last_time = speed, now
+        if speed == 0.0:
+            break
+    assert last_speed == 0.0
     again = client.call_async(Trigger.Request())
     spin(again.done, 5.0, 'the second cancel answer')
     assert not again.result().success and 'nothing' in again.result().message

@@ -22,6 +22,8 @@ N = PAPER.module_count
 GOAL = np.array([1.0, 1.0, 1.0])
 IDEAL = {'steer_time_constant': 0.0, 'drive_time_constant': 0.0, 'max_steer_rate': 0.0}
 # command_timeout: lockstep waits this long (wall clock) for each answer before it steps.
+#: The paper's law exactly (eq. 20-23): no planned reference, no acceleration limit.
+PAPER_LAW = {'motion_profile': 'paper', 'max_wheel_acceleration': 1e4}
 FAST = {'lockstep': True, 'publish_clock': True, 'real_time_factor': 50.0, 'command_timeout': 1.0}
 
 
@@ -96,7 +98,8 @@ def rigid_residual(steer, drive):
 
 def test_paper_goal_with_ideal_actuators(make_node, probe, spin):
     """The paper's run: tau = 1/k_p = 2.12 s, no overshoot, wheels within Psi_max, rigid."""
-    start(make_node, probe, spin, sim=IDEAL, controller={'kp': 0.4714, 'auto_gain': False})
+    start(make_node, probe, spin, sim=IDEAL, controller={'kp': 0.4714, 'auto_gain': False,
+                                                         **PAPER_LAW})
     t0 = accept(probe, spin, GOAL)
     run_until(probe, spin, t0 + 13.0)
     taus, progress = time_constants(probe, t0, np.zeros(3), GOAL)
@@ -113,7 +116,8 @@ def test_paper_goal_with_ideal_actuators(make_node, probe, spin):
 
 def test_paper_goal_with_default_lags(make_node, probe, spin):
     """With steer/drive lags and the steer rate limit the robot still arrives, no overshoot."""
-    start(make_node, probe, spin, controller={'kp': 0.4714, 'auto_gain': False})
+    start(make_node, probe, spin, controller={'kp': 0.4714, 'auto_gain': False,
+                                             **PAPER_LAW})
     t0 = accept(probe, spin, GOAL)
     run_until(probe, spin, t0 + 14.0)
     taus, progress = time_constants(probe, t0, np.zeros(3), GOAL)

@@ -132,9 +132,6 @@ class GeometryConfig:
     wheel_radius: float = parameter(0.1, 'wheel radius r', unit='m', low=1e-4, high=10.0)
     max_wheel_speed: float = parameter(10.0, 'Psi_max, the wheel speed limit (eq. 24)',
                                        unit='rad/s', low=1e-3, high=1e4)
-    max_wheel_acceleration: float = parameter(
-        20.0, 'bound on every commanded change of wheel speed (safety stops excepted)',
-        unit='rad/s^2', low=1e-3, high=1e5)
     master_module: str = parameter('rear_left',
                                    'the master module, whose ground velocity is controlled')
 

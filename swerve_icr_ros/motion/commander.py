@@ -75,14 +75,27 @@ class MotionCommander:
         The gain about a planned reference is ``config.tracking_kp``; ``paper_kp`` (1/s)
         is the gain of the paper's law (``motion_profile = 'paper'``), eq. 23.
         """
+        self.geometry = geometry
+        self.samples = samples
+        self.limiter = ChassisAccelerationLimiter(geometry, config.max_wheel_acceleration)
+        self.reconfigure(config, paper_kp)
+        self.mode = MotionMode.IDLE
+        self.tracker: Optional[ReferenceTracker] = None
+        self.goal: Optional[Pose2D] = None
+        self.twist: Optional[BodyTwistCommand] = None
+        self._twist_stamp = -math.inf
+        self._last_stamp: Optional[float] = None
+
+    def reconfigure(self, config: MotionConfig, paper_kp: float) -> None:
+        """Take new settings (run-time parameters); the next goal or path uses them."""
         if not (math.isfinite(paper_kp) and paper_kp > 0.0):
             raise ValueError(f'paper_kp must be a finite number > 0 (1/s), got {paper_kp}')
-        self.geometry = geometry
+        geometry, samples = self.geometry, self.samples
         self.config = config
         self.kp = config.tracking_kp
         self.paper_kp = float(paper_kp)
         self.drive_lag = config.drive_lag
-        self.limiter = ChassisAccelerationLimiter(geometry, config.max_wheel_acceleration)
+        self.limiter.max_wheel_acceleration = float(config.max_wheel_acceleration)
         # The reference uses (1 - margin) of both limits; the feedback has the rest.
         share = 1.0 - config.profile_margin
         planned = dataclasses.replace(geometry, max_wheel_speed=geometry.max_wheel_speed * share)
@@ -90,12 +103,6 @@ class MotionCommander:
         self._goal_planner = TimeOptimalPlanner(planned, acceleration, samples=samples)
         self._path_planner = TimeOptimalPlanner(planned, acceleration,
                                                 path_speed=config.path_speed, samples=samples)
-        self.mode = MotionMode.IDLE
-        self.tracker: Optional[ReferenceTracker] = None
-        self.goal: Optional[Pose2D] = None
-        self.twist: Optional[BodyTwistCommand] = None
-        self._twist_stamp = -math.inf
-        self._last_stamp: Optional[float] = None
 
     def go_to(self, goal: Pose2D, pose: Pose2D) -> Optional[Trajectory]:
         """

@@ -1,121 +1,65 @@
 """
-What the robot is asked to do, whether it may, and how each request ends (no ROS).
+The controller's brain without ROS: checks every request and odometry, then drives.
 
-The :class:`Supervisor` stands between the requests a controller node receives (a goal
-pose, a cancel) and the master-slave controller. It checks every request before it can move
-the robot, and every odometry message before the controller sees it, and it keeps one
-:class:`GoalRecord` per request whose status follows action_msgs' GoalStatus:
-ACCEPTED -> EXECUTING -> SUCCEEDED, CANCELED or ABORTED; a request refused outright is
-ABORTED at once with its reason.
+The :class:`Supervisor` stands between what a controller node receives (goal poses, paths,
+velocity commands, cancels) and the robot. It checks each request before it can move the
+robot and each odometry message before it is used, keeps one
+:class:`~swerve_icr_ros.motion.requests.GoalRecord` per goal or path (ACCEPTED ->
+EXECUTING -> SUCCEEDED, CANCELED or ABORTED; a refusal is ABORTED at once with its
+reason), and turns each odometry message into wheel commands: the
+:class:`~swerve_icr_ros.motion.commander.MotionCommander` gives the acceleration-limited
+state velocity u_tilde, the master-slave controller the wheels (eq. 21, 5-8, 11-12).
 
 Checks (each names its reason):
 
-- a goal must be finite, in the odometry frame (or frameless), inside ``workspace``, not
-  older than ``goal_max_age`` (a zero stamp means now), and there must be valid odometry
-  when it arrives: nothing is queued for later;
+- a goal or path must be finite, in the odometry frame (or frameless), inside
+  ``workspace``, not older than ``goal_max_age`` (a zero stamp means now), and there must be
+  valid odometry when it arrives: nothing is queued for later;
+- a velocity command must be finite; it preempts a goal or path (ABORTED);
 - odometry must be in the odometry frame, finite, inside the workspace, and must not jump
-  further than the wheels can carry the robot in the time between two messages (plus
-  ``odometry_jump_margin``); a jump or a pose outside the workspace stops the robot and
-  aborts the goal;
-- odometry lost during a goal aborts it; when odometry returns the robot stays stopped
-  until a new goal;
+  further than the wheels can carry the robot between two messages (plus
+  ``odometry_jump_margin``); a jump or a pose outside the workspace stops the robot at once
+  and aborts the goal;
+- odometry lost during a goal aborts it (at once); when odometry returns the robot stays
+  stopped until a new request;
 - a command that is not finite or over Psi_max (it cannot be, but a receiver never trusts
   its sender) is replaced by the stop and aborts the goal.
+
+Arrival, cancel and preemption keep within ``max_wheel_acceleration``; the safety stops
+(:meth:`Supervisor.halt`) are immediate.
 """
 
-from dataclasses import dataclass, replace
-import enum
+from dataclasses import replace
 import math
 import os
 from typing import Optional, Sequence
 
 import numpy as np
 
-from swerve_icr_ros.core.controller import ControlOutput, MasterSlaveController
-from swerve_icr_ros.core.parameters import check_ranges, parameter
+from swerve_icr_ros.core.controller import (ControllerState, ControlOutput,
+                                            MasterSlaveController, pose_error,
+                                            steer_alignment_scale)
 from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.motion.commander import MotionCommander, MotionMode
+from swerve_icr_ros.motion.config import MotionConfig
+from swerve_icr_ros.motion.paths import waypoints_from_poses
+from swerve_icr_ros.motion.requests import (GoalRecord, GoalStatus, max_body_rates,
+                                            SupervisorConfig, TERMINAL)
+from swerve_icr_ros.motion.tracking import BodyTwistCommand
 
-
-class GoalStatus(enum.IntEnum):
-    """The status of a request, with action_msgs/GoalStatus's numbers."""
-
-    UNKNOWN = 0
-    ACCEPTED = 1
-    EXECUTING = 2
-    SUCCEEDED = 4
-    CANCELED = 5
-    ABORTED = 6
-
-
-#: Statuses after which a request no longer moves the robot.
-TERMINAL = (GoalStatus.SUCCEEDED, GoalStatus.CANCELED, GoalStatus.ABORTED)
-
-
-@dataclass(frozen=True)
-class SupervisorConfig:
-    """Which requests and which odometry the controller trusts."""
-
-    goal_max_age: float = parameter(
-        1.0, 'a goal stamped longer ago than this (node clock) is rejected; a zero stamp '
-        'means now', unit='s', low=0.0, high=3600.0)
-    workspace: tuple = parameter(
-        (-50.0, -50.0, 50.0, 50.0), '[x_min, y_min, x_max, y_max] in the odometry frame: '
-        'goals outside are rejected, odometry outside stops the robot', unit='m',
-        low=-1e6, high=1e6)
-    odometry_jump_margin: float = parameter(
-        0.05, 'odometry may move this much more than the wheels allow between two '
-        'messages; a larger jump stops the robot', unit='m', low=0.0, high=100.0)
-
-    def __post_init__(self):
-        """Check the ranges and that the workspace is a non-empty rectangle."""
-        check_ranges(self)
-        w = self.workspace
-        if len(w) != 4 or not (w[0] < w[2] and w[1] < w[3]):
-            raise ValueError(f'parameter workspace must be [x_min, y_min, x_max, y_max] with '
-                             f'min < max, got {list(w)}')
-
-    def contains(self, x: float, y: float) -> bool:
-        """Return whether (x, y) lies inside the workspace (edges included)."""
-        w = self.workspace
-        return w[0] <= x <= w[2] and w[1] <= y <= w[3]
-
-
-@dataclass(frozen=True)
-class GoalRecord:
-    """One request and its fate: a random 16-byte id, its stamp (ns), status and reason."""
-
-    goal_id: bytes
-    stamp_ns: int
-    kind: str
-    status: GoalStatus
-    reason: str = ''
-    target: Optional[Pose2D] = None
-
-
-def max_body_rates(geometry) -> tuple:
-    """
-    Return (the fastest base_link speed in m/s, the fastest turn in rad/s) the wheels allow.
-
-    Two modules d apart move relative to each other at |omega| d, at most 2 r Psi_max, so
-    |omega| <= 2 r Psi_max / d_max; base_link's origin moves at most r Psi_max plus
-    |omega| times its distance to the nearest module.
-    """
-    v = geometry.max_ground_speed
-    p = geometry.positions
-    spread = max(np.linalg.norm(p[i] - p[j]) for i in range(len(p)) for j in range(i))
-    omega = 2.0 * v / spread
-    return v + omega * float(np.min(np.linalg.norm(p, axis=1))), omega
+__all__ = ['GoalStatus', 'Supervisor', 'SupervisorConfig']
 
 
 class Supervisor:
-    """Checks requests and odometry, runs the controller, and keeps each request's status."""
+    """Checks requests and odometry, drives, and keeps each request's status."""
 
     def __init__(self, controller: MasterSlaveController, config: SupervisorConfig,
-                 odom_frame: str):
+                 motion: MotionConfig, odom_frame: str):
         """Start with no request and no odometry: the robot holds still."""
         self.controller = controller
         self.config = config
         self.odom_frame = odom_frame
+        self.motion = MotionCommander(controller.geometry, motion, controller.config.kp)
         self.record: Optional[GoalRecord] = None
         self.odometry_valid = False
         self.rejected_odometry = 0
@@ -123,74 +67,106 @@ class Supervisor:
         self._max_speed, self._max_turn = max_body_rates(controller.geometry)
         self._last_pose: Optional[Pose2D] = None
         self._last_stamp_ns: Optional[int] = None
-        self._pending: Optional[GoalRecord] = None
+        self._pending: Optional[tuple] = None   # (record, poses of a path or None)
+        self._alignment = 1.0
         self._changes: list = []
 
     # ---- requests -----------------------------------------------------------------------
 
     def submit_goal(self, goal: Pose2D, frame: str, stamp_ns: int, now_ns: int,
                     orientation_norm: float = 1.0) -> GoalRecord:
-        """
-        Check a goal pose; accept it (it starts on the next odometry) or reject it.
+        """Check a goal pose; accept it (it starts on the next odometry) or reject it."""
+        problem = ''
+        if orientation_norm < 1e-6:
+            problem = 'goal orientation is a zero quaternion (no yaw)'
+        return self._submit('goal', [goal], [frame], stamp_ns, now_ns, problem)
 
-        Returns its record: ACCEPTED, or ABORTED with the reason.
-        """
+    def submit_path(self, poses: Sequence[Pose2D], frames: Sequence[str], stamp_ns: int,
+                    now_ns: int) -> GoalRecord:
+        """Check a path (its header frame first, then each pose's); accept or reject it."""
+        problem = '' if poses else 'path is empty: it needs at least one pose'
+        return self._submit('path', list(poses), list(frames), stamp_ns, now_ns, problem)
+
+    def _submit(self, kind: str, poses: list, frames: list, stamp_ns: int, now_ns: int,
+                problem: str) -> GoalRecord:
+        """Judge a goal or path; the accepted one waits for the next odometry message."""
         stamp_ns = stamp_ns or now_ns
-        record = GoalRecord(os.urandom(16), stamp_ns, 'pose', GoalStatus.ACCEPTED,
-                            target=goal)
-        reason = self._goal_problem(goal, frame, stamp_ns, now_ns, orientation_norm)
-        if reason:
-            rejected = replace(record, status=GoalStatus.ABORTED, reason=f'rejected: {reason}')
+        record = GoalRecord(os.urandom(16), stamp_ns, kind, GoalStatus.ACCEPTED,
+                            target=poses[-1] if poses else None)
+        problem = problem or self._request_problem(kind, poses, frames, stamp_ns, now_ns)
+        if problem:
+            rejected = replace(record, status=GoalStatus.ABORTED, reason=f'rejected: {problem}')
             self._changes.append(rejected)
             return rejected
-        self._end(GoalStatus.ABORTED, 'preempted by a new goal')
-        self._pending = record
+        self._end(GoalStatus.ABORTED, f'preempted by a new {kind}')
+        self._pending = (record, poses if kind == 'path' else None)
         self._changes.append(record)
         return record
 
-    def _goal_problem(self, goal: Pose2D, frame: str, stamp_ns: int, now_ns: int,
-                      orientation_norm: float) -> str:
-        """Return why a goal cannot be accepted, or ''."""
+    def _request_problem(self, kind: str, poses: list, frames: list, stamp_ns: int,
+                         now_ns: int) -> str:
+        """Return why a goal or path cannot be accepted, or ''."""
+        for frame in frames:
+            if frame not in ('', self.odom_frame):
+                return (f"{kind} frame '{frame}' is neither empty nor the odometry frame "
+                        f"'{self.odom_frame}'")
+        for k, pose in enumerate(poses):
+            where = 'goal' if kind == 'goal' else f'path pose {k}'
+            if not pose.is_finite():
+                return f'{where} is not finite ({pose})'
+            if not self.config.contains(pose.x, pose.y):
+                return (f'{where} ({pose.x:.6g}, {pose.y:.6g}) is outside the workspace '
+                        f'{list(self.config.workspace)}')
+        if kind == 'path':
+            try:
+                waypoints_from_poses([p.as_array() for p in poses])
+            except ValueError as error:
+                return str(error)
         age = (now_ns - stamp_ns) * 1e-9
-        if not goal.is_finite():
-            return f'goal is not finite ({goal})'
-        if orientation_norm < 1e-6:
-            return 'goal orientation is a zero quaternion (no yaw)'
-        if frame not in ('', self.odom_frame):
-            return (f"goal frame '{frame}' is neither empty nor the odometry frame "
-                    f"'{self.odom_frame}'")
-        if not self.config.contains(goal.x, goal.y):
-            return (f'goal ({goal.x:.6g}, {goal.y:.6g}) is outside the workspace '
-                    f'{list(self.config.workspace)}')
         if abs(age) > self.config.goal_max_age:
-            return (f'goal stamp is {age:.3g} s {"old" if age > 0 else "in the future"} '
+            return (f'{kind} stamp is {age:.3g} s {"old" if age > 0 else "in the future"} '
                     f'(goal_max_age {self.config.goal_max_age:g} s)')
         if not self.odometry_valid:
-            return 'no valid odometry: a goal is never queued for later'
+            return 'no valid odometry: a request is never queued for later'
+        return ''
+
+    def submit_twist(self, vx: float, vy: float, omega: float) -> str:
+        """Drive at a body twist (cmd_vel); return '' or why it was refused."""
+        try:
+            twist = BodyTwistCommand(vx, vy, omega)
+        except ValueError as error:
+            return str(error)
+        self._end(GoalStatus.ABORTED, 'preempted by cmd_vel')
+        stamp = (self._last_stamp_ns or 0) * 1e-9   # the odometry's clock, as update's
+        self.motion.set_velocity(twist, stamp)
         return ''
 
     def cancel(self) -> bool:
-        """Drop the current request and stop; return whether there was one to cancel."""
-        active = self._active()
+        """Drop the current request and decelerate to rest; return whether there was one."""
+        active = self._active() or self.motion.mode is MotionMode.VELOCITY
         self._end(GoalStatus.CANCELED, 'canceled')
         return active
 
-    def stop(self, reason: str) -> None:
-        """Abort whatever is running (a safety stop, for example odometry lost)."""
+    def halt(self, reason: str) -> None:
+        """Safety stop: zero command at once, and the running request ABORTED."""
         self._end(GoalStatus.ABORTED, reason)
+        self.motion.halt()
 
     def _active(self) -> bool:
-        """Return whether a request is accepted or executing."""
+        """Return whether a goal or path is accepted or executing."""
         return self._pending is not None or (
             self.record is not None and self.record.status not in TERMINAL)
 
     def _end(self, status: GoalStatus, reason: str) -> None:
-        """End the pending or running request with ``status``; the robot stops."""
-        for record in (self._pending, self.record):
+        """End the pending or running request with ``status``; decelerate to rest."""
+        pending = self._pending[0] if self._pending is not None else None
+        for record in (pending, self.record):
             if record is not None and record.status not in TERMINAL:
                 self.record = replace(record, status=status, reason=reason)
                 self._changes.append(self.record)
         self._pending = None
+        if self.motion.mode is not MotionMode.IDLE:
+            self.motion.stop()
         self.controller.clear_goal()
 
     def changes(self) -> list:
@@ -209,10 +185,10 @@ class Supervisor:
         return ''
 
     def odometry_lost(self) -> None:
-        """No valid odometry any more: abort the request; only a new goal moves again."""
-        if self.odometry_valid:
+        """No valid odometry any more: stop at once; only a new request moves again."""
+        if self.odometry_valid or self.motion.mode is not MotionMode.IDLE:
             self.odometry_valid = False
-            self.stop('odometry lost')
+            self.halt('odometry lost')
         self._last_pose = None
 
     def update(self, pose: Pose2D, stamp_ns: int,
@@ -220,35 +196,84 @@ class Supervisor:
         """
         Answer one odometry message (already through :meth:`odometry_problem`).
 
-        Returns the controller's output, or the stop if the odometry jumped, left the
-        workspace, or the command would not be finite and within Psi_max.
+        Returns the wheel commands, or the stop if the odometry jumped, left the workspace,
+        or the command would not be finite and within Psi_max.
         """
         jump = self._jump(pose, stamp_ns)
         self._last_pose, self._last_stamp_ns = pose, stamp_ns
         self.odometry_valid = True
         if jump:
             self.rejected_odometry += 1
-            self.stop(jump)
+            self.halt(jump)
             return self.controller.hold()
         if not self.config.contains(pose.x, pose.y):
-            if self._active():
-                self.stop(f'odometry ({pose.x:.4g}, {pose.y:.4g}) is outside the workspace')
+            if self._active() or self.motion.mode is not MotionMode.IDLE:
+                self.halt(f'odometry ({pose.x:.4g}, {pose.y:.4g}) is outside the workspace')
             return self.controller.hold()
         if self._pending is not None:
-            record, self._pending = self._pending, None
-            self.controller.set_goal(record.target, pose)
-            self.record = replace(record, status=GoalStatus.EXECUTING)
-            self._changes.append(self.record)
-        output = self.controller.update(pose, measured_steer)
-        if not self._safe(output):
+            self._start(pose)
+        try:
+            output = self._drive(pose, stamp_ns * 1e-9, measured_steer)
+        except ValueError as error:   # a planner or limiter refusing what it was given
+            output = None
+            reason = f'the motion failed: {error}'
+        else:
+            reason = 'the controller produced a non-finite or over-limit command'
+        if output is None or not self._safe(output):
             self.aborted_commands += 1
-            self.stop('the controller produced a non-finite or over-limit command')
+            self.halt(reason)
             return self.controller.hold()
-        if (self.record is not None and self.record.status is GoalStatus.EXECUTING
-                and output.state.value == 'reached'):
+        return output
+
+    def _start(self, pose: Pose2D) -> None:
+        """Start the accepted goal or path from ``pose``, where the robot is now."""
+        (record, path), self._pending = self._pending, None
+        goal = record.target
+        self.motion.paper_kp = self.controller.set_goal(goal, pose)
+        if path is None:
+            self.motion.go_to(goal, pose)
+        else:
+            self.motion.follow_path([p.as_array() for p in path], pose)
+            end = self.motion.goal
+            self.controller.goal = end   # the tolerances apply to where the path ends
+        self.record = replace(record, status=GoalStatus.EXECUTING)
+        self._changes.append(self.record)
+
+    def _drive(self, pose: Pose2D, stamp: float,
+               measured_steer: Optional[Sequence[float]]) -> ControlOutput:
+        """Run the motion commander and the controller's wheels for one cycle."""
+        step = self.motion.update(pose, stamp, self._alignment)
+        state = ControllerState.IDLE
+        if self.motion.mode in (MotionMode.GOAL, MotionMode.PATH):
+            state = ControllerState.TRACKING
+            error = pose_error(self.motion.goal, pose)
+            if step.finished and self.controller.goal_reached(error):
+                self._succeed()
+                state = ControllerState.REACHED
+        elif self.record is not None and self.record.status is GoalStatus.SUCCEEDED:
+            state = ControllerState.REACHED
+        self.controller.state = state
+        error = step.error if step.error is not None else np.zeros(3)
+        if step.at_rest:
+            output = replace(self.controller.hold(), state=state, error=error)
+        else:
+            output = self.controller.wheels(pose, step.u_tilde, None, error,
+                                            ControllerState.TRACKING
+                                            if state is ControllerState.IDLE else state)
+        # The next cycle slows the motion while a wheel points away from its command.
+        self._alignment = 1.0
+        if measured_steer is not None and self.controller.config.steer_alignment:
+            moving = np.abs(output.drive_speeds) >= self.controller.config.hold_speed
+            self._alignment = steer_alignment_scale(output.steer_angles,
+                                                    np.asarray(measured_steer), moving)
+        return replace(output, alignment=self._alignment)
+
+    def _succeed(self) -> None:
+        """Mark the goal or path SUCCEEDED and come to rest within the limits."""
+        if self.record is not None and self.record.status is GoalStatus.EXECUTING:
             self.record = replace(self.record, status=GoalStatus.SUCCEEDED, reason='reached')
             self._changes.append(self.record)
-        return output
+        self.motion.stop()
 
     def _jump(self, pose: Pose2D, stamp_ns: int) -> str:
         """Return why ``pose`` cannot follow the last odometry, or ''."""
@@ -270,3 +295,8 @@ class Supervisor:
         steer = np.asarray(output.steer_angles, dtype=float)
         return bool(np.all(np.isfinite(drive)) and np.all(np.isfinite(steer))
                     and np.all(np.abs(drive) <= limit))
+
+    def reconfigure(self, controller_config, motion_config: MotionConfig) -> None:
+        """Take run-time parameter changes: gains, tolerances, profile, path speed."""
+        self.controller.config = controller_config
+        self.motion.reconfigure(motion_config, controller_config.kp)

@@ -27,8 +27,8 @@ from typing import Optional
 
 from action_msgs.msg import GoalInfo, GoalStatus as GoalStatusMessage, GoalStatusArray
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, PoseStamped
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import PointStamped, PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -46,6 +46,7 @@ from swerve_icr_ros.core.frames import FramesConfig
 from swerve_icr_ros.core.kinematics import GeometryConfig
 from swerve_icr_ros.core.parameters import check_ranges, parameter, parameter_specs
 from swerve_icr_ros.core.urdf import robot_description
+from swerve_icr_ros.motion.config import MotionConfig
 from swerve_icr_ros.motion.supervisor import GoalStatus, Supervisor, SupervisorConfig
 from swerve_icr_ros.nodes.markers import controller_markers
 from swerve_icr_ros.nodes.ros_common import (
@@ -63,9 +64,9 @@ MARKERS_PERIOD = 0.2
 #: Seconds between checks for another publisher on module_commands.
 COMMANDERS_PERIOD = 1.0
 
-#: The parameters that may change at run time, by name.
-TUNABLE = {spec.name: spec for spec in parameter_specs(ControllerConfig)
-           if not spec.read_only}
+#: The parameters that may change at run time, by name, with the config they belong to.
+TUNABLE = {spec.name: (config, spec) for config in (ControllerConfig, MotionConfig)
+           for spec in parameter_specs(config) if not spec.read_only}
 
 #: ~/goal_status: the last status stays for a subscriber that joins late.
 STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -82,6 +83,8 @@ class ControllerNodeConfig:
     diagnostics_period: float = parameter(0.1, 'seconds between /diagnostics messages; '
                                           '0 = one per control cycle', unit='s', low=0.0,
                                           high=60.0)
+    cmd_vel_stamped: bool = parameter(False, 'cmd_vel is geometry_msgs/TwistStamped '
+                                      '(else Twist)')
 
     def __post_init__(self):
         """Check the ranges, naming the parameter."""
@@ -93,7 +96,7 @@ class ControllerNode(Node):
 
     #: The config classes whose fields are this node's parameters, in declaration order.
     CONFIGS = (GeometryConfig, FramesConfig, ControllerNodeConfig, ControllerConfig,
-               SupervisorConfig)
+               MotionConfig, SupervisorConfig)
 
     def __init__(self, **kwargs):
         """Declare and validate the parameters (ValueError naming one), then wire topics."""
@@ -104,7 +107,7 @@ class ControllerNode(Node):
         self.timing = configs[ControllerNodeConfig]
         controller = MasterSlaveController(self.geometry, configs[ControllerConfig])
         self.supervisor = Supervisor(controller, configs[SupervisorConfig],
-                                     self.frames.odom_frame)
+                                     configs[MotionConfig], self.frames.odom_frame)
         self.controller = controller
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._steer_index = {self.geometry.steer_joint(i): i
@@ -120,6 +123,7 @@ class ControllerNode(Node):
         self._output = controller.hold()
         self._last_diagnostics_ns = 0
         self._ticks = 0
+        self._rejected_twists = 0
         self._wire()
         self.get_logger().info(
             f'master {self.geometry.names[self.geometry.master]}, k_p = '
@@ -142,6 +146,10 @@ class ControllerNode(Node):
                                  event_callbacks=quiet)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, 10,
                                  event_callbacks=quiet)
+        self.create_subscription(Path, 'follow_path', self._on_path, 10)
+        self.create_subscription(TwistStamped if self.timing.cmd_vel_stamped else Twist,
+                                 'cmd_vel', self._on_cmd_vel, 10)
+        self.control_pub = publisher(self, TwistStamped, '~/control')
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.watchdog_period = min(WATCHDOG_PERIOD, self.timing.odom_timeout / 2.0)
         # One timer for the watchdog, diagnostics, markers and the commander check.
@@ -174,6 +182,30 @@ class ControllerNode(Node):
                                    f'yaw={goal.theta:.4g} rad')
         self._publish_status_changes()
         self._last_diagnostics_ns = 0   # report the outcome at once
+
+    def _on_path(self, msg: Path) -> None:
+        """Check a path now; an accepted one starts from the robot's pose on the next odometry."""
+        poses = [pose_from_message(p.pose) for p in msg.poses]
+        frames = [msg.header.frame_id] + [p.header.frame_id for p in msg.poses]
+        record = self.supervisor.submit_path(poses, frames, stamp_ns(msg.header.stamp),
+                                             self.get_clock().now().nanoseconds)
+        if record.status is GoalStatus.ABORTED:
+            self.get_logger().error(f'path {record.reason}; the robot keeps what it was doing')
+        else:
+            self.get_logger().info(f'path accepted: {len(poses)} poses to ({poses[-1].x:.4g}, '
+                                   f'{poses[-1].y:.4g}, {poses[-1].theta:.4g})')
+        self._publish_status_changes()
+        self._last_diagnostics_ns = 0
+
+    def _on_cmd_vel(self, msg) -> None:
+        """Drive at the body twist (preempts a goal or path); refuse a non-finite one."""
+        twist = msg.twist if self.timing.cmd_vel_stamped else msg
+        problem = self.supervisor.submit_twist(twist.linear.x, twist.linear.y,
+                                               twist.angular.z)
+        if problem:
+            self._rejected_twists += 1
+            self.get_logger().error(f'rejected cmd_vel: {problem}', throttle_duration_sec=1.0)
+        self._publish_status_changes()
 
     def _on_cancel(self, request, response):
         """Drop the goal and stop; CANCELED."""
@@ -217,6 +249,11 @@ class ControllerNode(Node):
                                         measured if self._alignment_active else None)
         self.command_pub.publish(module_commands_message(
             self.geometry, msg.header.stamp, output.steer_angles, output.drive_speeds))
+        control = TwistStamped()
+        control.header = msg.header
+        control.twist.linear.x, control.twist.linear.y = float(output.u[0]), float(output.u[1])
+        control.twist.angular.z = float(output.u[2])
+        self.control_pub.publish(control)
         if output.icr is not None:
             icr = PointStamped()
             icr.header = msg.header
@@ -341,6 +378,8 @@ class ControllerNode(Node):
                                 else 'on, no joint_states'
                                 if self.controller.config.steer_alignment else 'off'),
             'rejected_odometry': self.supervisor.rejected_odometry,
+            'rejected_cmd_vel': self._rejected_twists,
+            'mode': self.supervisor.motion.mode.value,
         }
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
@@ -350,24 +389,29 @@ class ControllerNode(Node):
 
     # ---- parameters at run time, and the end -------------------------------------------
 
-    def _config_with(self, parameters) -> ControllerConfig:
-        """Return the controller config with ``parameters`` applied (ValueError if unsafe)."""
-        changes = {p.name: coerce(TUNABLE[p.name], p.value) for p in parameters
-                   if p.name in TUNABLE}
-        return dataclasses.replace(self.controller.config, **changes)
+    def _configs_with(self, parameters) -> tuple:
+        """Return (controller, motion) configs with ``parameters`` applied (ValueError)."""
+        current = {ControllerConfig: self.controller.config,
+                   MotionConfig: self.supervisor.motion.config}
+        changes = {config: {} for config in current}
+        for p in parameters:
+            if p.name in TUNABLE:
+                config, spec = TUNABLE[p.name]
+                changes[config][p.name] = coerce(spec, p.value)
+        return tuple(dataclasses.replace(current[c], **changes[c]) for c in current)
 
     def _validate_parameters(self, parameters) -> SetParametersResult:
         """Refuse a run-time parameter change the controller cannot take."""
         try:
-            self._config_with(parameters)
+            self._configs_with(parameters)
         except (TypeError, ValueError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters) -> None:
         """Apply accepted changes: a new k_p takes effect at once unless auto gain is on."""
-        config = self._config_with(parameters)
-        self.controller.config = config
+        config, motion = self._configs_with(parameters)
+        self.supervisor.reconfigure(config, motion)
         if not config.auto_gain and any(p.name == 'kp' for p in parameters):
             self.controller.kp = config.kp
         if any(p.name in TUNABLE for p in parameters):
@@ -375,8 +419,8 @@ class ControllerNode(Node):
                 'parameters changed: ' + ', '.join(f'{p.name}={p.value}' for p in parameters))
 
     def on_shutdown(self) -> None:
-        """Stop the robot before the node goes: zero drive, the goal canceled."""
-        self.supervisor.cancel()
+        """Stop the robot before the node goes: zero drive at once, the goal aborted."""
+        self.supervisor.halt('the controller is shutting down')
         self._publish_status_changes()
         for _ in range(3):   # the hardware must not wait for its command timeout
             self.publish_stop()

@@ -1,11 +1,13 @@
 """
-``send_goal X Y YAW [--frame odom]``: give the controller a goal without typing a quaternion.
+``send_goal X Y YAW [--frame odom] [--wait]``: give the controller a goal, no quaternion typing.
 
-Publishes one geometry_msgs/PoseStamped on ``goal_pose`` (yaw turned into a quaternion) once
-the controller subscribes, and returns when the controller's ``/diagnostics`` report the goal
-(by its header stamp) as accepted: exit code 0; rejected: 1 with the controller's reason;
-no answer within ``--timeout``: 2. Until the answer comes the goal is repeated every half
-second with the same stamp, which the controller recognizes as the same goal.
+Publishes one geometry_msgs/PoseStamped on ``goal_pose`` once the controller subscribes and
+follows the controller's ``~/goal_status`` (action_msgs/GoalStatusArray) for the goal's
+header stamp. Exit code 0: accepted (with ``--wait``: reached, SUCCEEDED); 1: rejected,
+aborted or canceled, with the controller's reason; 2: no answer within ``--timeout``.
+A goal the controller has not acknowledged within a second is sent again with a fresh stamp,
+so a slow discovery never turns it into a stale goal. :func:`send_request` serves
+``send_path`` too.
 """
 
 import argparse
@@ -13,22 +15,32 @@ import math
 import sys
 import time
 
+from action_msgs.msg import GoalStatus, GoalStatusArray
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Quaternion
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
 from swerve_icr_ros.core.se2 import quaternion_from_yaw
-from swerve_icr_ros.nodes.ros_common import stamp_key
+from swerve_icr_ros.nodes.ros_common import stamp_key, stamp_ns
 
-#: Seconds between repeats of an unconfirmed goal.
-REPEAT_PERIOD = 0.5
+#: Seconds without an acknowledgement before a request is sent again (with a new stamp).
+REPEAT_PERIOD = 1.0
+
+#: The controller's ~/goal_status QoS: the last status waits for a late subscriber.
+STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: GoalStatus numbers that end a request.
+ENDED = {GoalStatus.STATUS_SUCCEEDED: 'SUCCEEDED', GoalStatus.STATUS_CANCELED: 'CANCELED',
+         GoalStatus.STATUS_ABORTED: 'ABORTED'}
 
 
 class GoalRejected(RuntimeError):
-    """The controller refused the goal; the message is its reason."""
+    """The controller refused, aborted or canceled the request; the message says why."""
 
 
 def goal_message(x: float, y: float, yaw: float, frame: str, stamp) -> PoseStamped:
@@ -43,71 +55,109 @@ def goal_message(x: float, y: float, yaw: float, frame: str, stamp) -> PoseStamp
     return msg
 
 
-def send_goal(node: Node, executor, x: float, y: float, yaw: float, frame: str = 'odom',
-              controller: str = 'swerve_controller', timeout: float = 10.0) -> None:
-    """
-    Send one goal from ``node`` and spin ``executor`` until the controller confirms it.
+class _StatusWatch:
+    """The controller's goal status and its reasons (from /diagnostics), by goal stamp."""
 
-    ``controller`` is the controller's node name, in ``node``'s namespace. Raises
-    GoalRejected with the controller's reason, or TimeoutError with what to check.
-    """
-    publisher = node.create_publisher(PoseStamped, 'goal_pose', 10)
-    namespace = node.get_namespace().rstrip('/')
-    status_name = f'{namespace}/{controller}'
-    msg = goal_message(x, y, yaw, frame, node.get_clock().now().to_msg())
-    key = stamp_key(msg.header.stamp)
-    answer = []
+    def __init__(self, node: Node, controller: str):
+        """Subscribe ``<controller>/goal_status`` and /diagnostics in ``node``'s namespace."""
+        self.statuses = {}   # stamp ns -> last GoalStatus number
+        self.reasons = {}    # stamp key -> the controller's words
+        self.name = f'{node.get_namespace().rstrip("/")}/{controller}'
+        self._node = node
+        self._subscriptions = [
+            node.create_subscription(GoalStatusArray, f'{controller}/goal_status',
+                                     self._on_status, STATUS_QOS),
+            node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                     10)]
 
-    def on_diagnostics(array: DiagnosticArray) -> None:
-        """Keep the controller's verdict on our goal, if this array carries it."""
-        for status in array.status:
-            if status.name == status_name:
+    def _on_status(self, msg: GoalStatusArray) -> None:
+        for status in msg.status_list:
+            self.statuses[stamp_ns(status.goal_info.stamp)] = status.status
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == self.name:
                 values = {kv.key: kv.value for kv in status.values}
-                if values.get('last_goal_stamp') == key:
-                    answer.append(values.get('last_goal_result', ''))
+                result = values.get('last_goal_result', '')
+                if result.startswith('rejected'):
+                    self.reasons[values.get('last_goal_stamp')] = result
+                elif values.get('goal_reason'):
+                    self.reasons[values.get('last_goal_stamp')] = values['goal_reason']
 
-    subscription = node.create_subscription(DiagnosticArray, '/diagnostics',
-                                            on_diagnostics, 10)
+    def close(self) -> None:
+        for subscription in self._subscriptions:
+            self._node.destroy_subscription(subscription)
+
+
+def send_request(node: Node, executor, publisher, make_message, controller: str,
+                 timeout: float, wait: bool) -> str:
+    """
+    Publish ``make_message(stamp)`` and follow its status; return the final status name.
+
+    Returns 'ACCEPTED' once the controller executes it (``wait`` false) or 'SUCCEEDED';
+    raises GoalRejected with the reason, or TimeoutError saying what to check.
+    """
+    watch = _StatusWatch(node, controller)
     deadline = time.monotonic() + timeout
-    next_send = None
+    stamp, sent_at = None, -math.inf
     try:
-        while not answer:
+        while True:
             now = time.monotonic()
+            status = watch.statuses.get(stamp_ns(stamp)) if stamp is not None else None
+            if status in ENDED:
+                if status == GoalStatus.STATUS_SUCCEEDED:
+                    return 'SUCCEEDED'
+                executor.spin_once(timeout_sec=0.2)   # the reason may trail the status
+                reason = watch.reasons.get(stamp_key(stamp), ENDED[status].lower())
+                raise GoalRejected(f'{ENDED[status]}: {reason.removeprefix("rejected: ")}')
+            if status is not None and not wait:
+                return 'ACCEPTED'
             if now > deadline:
-                topic = node.resolve_topic_name('goal_pose')
-                if publisher.get_subscription_count() == 0:
-                    raise TimeoutError(
-                        f'nobody subscribes {topic} after {timeout:g} s: is {status_name} '
-                        'running with this ROS_DOMAIN_ID and namespace?')
-                raise TimeoutError(
-                    f'{status_name} did not confirm the goal within {timeout:g} s: does it '
-                    'receive odometry? (it applies goals on the next odometry message)')
-            if publisher.get_subscription_count() > 0 and (next_send is None
-                                                           or now >= next_send):
-                publisher.publish(msg)
-                next_send = now + REPEAT_PERIOD
+                raise TimeoutError(_no_answer(node, publisher, watch.name, timeout, stamp))
+            if status is None and publisher.get_subscription_count() > 0 and (
+                    now - sent_at >= REPEAT_PERIOD):
+                stamp = node.get_clock().now().to_msg()   # a fresh stamp: never stale
+                publisher.publish(make_message(stamp))
+                sent_at = now
             executor.spin_once(timeout_sec=0.05)
     finally:
-        node.destroy_subscription(subscription)
+        watch.close()
+
+
+def _no_answer(node: Node, publisher, name: str, timeout: float, stamp) -> str:
+    """Return what to check when the controller did not answer."""
+    topic = publisher.topic_name
+    if publisher.get_subscription_count() == 0:
+        return (f'nobody subscribes {topic} after {timeout:g} s: is {name} running with '
+                'this ROS_DOMAIN_ID and namespace?')
+    if stamp is None:
+        return f'{name} did not answer within {timeout:g} s'
+    return (f'{name} did not finish within {timeout:g} s (it goes on): raise --timeout, or '
+            'check its odometry and /diagnostics')
+
+
+def send_goal(node: Node, executor, x: float, y: float, yaw: float, frame: str = 'odom',
+              controller: str = 'swerve_controller', timeout: float = 10.0,
+              wait: bool = False) -> str:
+    """Send one goal from ``node``; return 'ACCEPTED' or (``wait``) 'SUCCEEDED'."""
+    publisher = node.create_publisher(PoseStamped, 'goal_pose', 10)
+    try:
+        return send_request(node, executor, publisher,
+                            lambda stamp: goal_message(x, y, yaw, frame, stamp), controller,
+                            timeout, wait)
+    finally:
         node.destroy_publisher(publisher)
-    if answer[0] != 'accepted':
-        raise GoalRejected(answer[0].removeprefix('rejected: '))
 
 
 def parse_arguments(argv):
-    """Parse ``X Y YAW [--frame F] [--controller NAME] [--timeout S]`` (ROS args removed)."""
+    """Parse ``X Y YAW [--frame F] [--controller NAME] [--timeout S] [--wait]``."""
     parser = argparse.ArgumentParser(
         prog='send_goal', description='Send a planar goal pose to the swerve controller and '
-        'wait until it accepts it.')
+        'wait until it accepts it (or, with --wait, reaches it).')
     parser.add_argument('x', type=float, help='goal x (m)')
     parser.add_argument('y', type=float, help='goal y (m)')
     parser.add_argument('yaw', type=float, help='goal heading (rad)')
-    parser.add_argument('--frame', default='odom',
-                        help='frame of the goal; the odometry frame or empty (default odom)')
-    parser.add_argument('--controller', default='swerve_controller',
-                        help='node name of the controller (default swerve_controller)')
-    parser.add_argument('--timeout', type=float, default=10.0,
-                        help='seconds to wait for the controller (default 10)')
+    add_common_arguments(parser)
     options = parser.parse_args(argv)
     for name in ('x', 'y', 'yaw'):
         if not math.isfinite(getattr(options, name)):
@@ -115,23 +165,35 @@ def parse_arguments(argv):
     return options
 
 
-def main(args=None):
-    """Send one goal; exit 0 when accepted, 1 when rejected, 2 without an answer."""
-    argv = list(sys.argv if args is None else args)
-    options = parse_arguments(remove_ros_args(argv)[1:])
+def add_common_arguments(parser) -> None:
+    """Add --frame, --controller, --timeout and --wait (send_goal and send_path)."""
+    parser.add_argument('--frame', default='odom',
+                        help='frame of the request; the odometry frame or empty (default odom)')
+    parser.add_argument('--controller', default='swerve_controller',
+                        help='node name of the controller (default swerve_controller)')
+    parser.add_argument('--timeout', type=float, default=10.0,
+                        help='seconds to wait for the controller (default 10)')
+    parser.add_argument('--wait', action='store_true',
+                        help='wait until the request ends; exit 0 only when it SUCCEEDED')
+
+
+def run_client(argv, parse, request, node_name: str, what) -> None:
+    """
+    Run a command-line client: parse, start ROS, ``request(node, executor, options)``.
+
+    ``what(options)`` names the request in the log; exit 0, 1 (refused) or 2 (no answer).
+    """
+    options = parse(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
-    node = Node('send_goal')
+    node = Node(node_name)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     code = 0
     try:
-        send_goal(node, executor, options.x, options.y, options.yaw, options.frame,
-                  options.controller, options.timeout)
-        node.get_logger().info(
-            f'goal ({options.x:g}, {options.y:g}, {options.yaw:g}) in '
-            f"'{options.frame}' accepted by {options.controller}")
+        result = request(node, executor, options)
+        node.get_logger().info(f'{what(options)}: {result.lower()}')
     except GoalRejected as error:
-        node.get_logger().error(f'goal rejected: {error}')
+        node.get_logger().error(f'{what(options)} refused or ended: {error}')
         code = 1
     except TimeoutError as error:
         node.get_logger().error(str(error))
@@ -143,6 +205,14 @@ def main(args=None):
         node.destroy_node()
         rclpy.try_shutdown()
     raise SystemExit(code)
+
+
+def main(args=None):
+    """Send one goal; exit 0 when accepted (or reached with --wait), 1 refused, 2 no answer."""
+    run_client(list(sys.argv if args is None else args), parse_arguments,
+               lambda node, executor, o: send_goal(node, executor, o.x, o.y, o.yaw, o.frame,
+                                                   o.controller, o.timeout, o.wait),
+               'send_goal', lambda o: f"goal ({o.x:g}, {o.y:g}, {o.yaw:g}) in '{o.frame}'")
 
 
 if __name__ == '__main__':
