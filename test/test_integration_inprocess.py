@@ -117,7 +117,7 @@ def test_paper_goal_with_ideal_actuators(make_node, probe, spin):
 def test_paper_goal_with_default_lags(make_node, probe, spin):
     """With steer/drive lags and the steer rate limit the robot still arrives, no overshoot."""
     start(make_node, probe, spin, controller={'kp': 0.4714, 'auto_gain': False,
-                                             **PAPER_LAW})
+                                              **PAPER_LAW})
     t0 = accept(probe, spin, GOAL)
     run_until(probe, spin, t0 + 14.0)
     taus, progress = time_constants(probe, t0, np.zeros(3), GOAL)
