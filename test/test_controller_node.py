@@ -176,8 +176,13 @@ def test_steer_alignment_uses_fresh_joint_states(make_node, probe, spin, alignme
     # A pure translation along x: every steer angle 0.
     assert goal_verdict(probe, spin, 1.0, 0.0, 0.0) == 'accepted'
     probe.joint_pub.publish(joint_states([math.pi / 2] * N))
-    spin(lambda: probe.status('swerve_controller')['steer_alignment'] != 'on, no joint_states'
-         or not alignment, 5.0, 'joint states seen')
+
+    def measured_angles_used():
+        command_after(probe, spin)   # a cycle that sees the measured angles
+        return (probe.status('swerve_controller')['steer_alignment'] != 'on, no joint_states'
+                or not alignment)
+    spin(measured_angles_used, 5.0, 'joint states seen')
+    # The scale from one cycle's angles slows the next cycle (within the acceleration limit).
     drive = probe.drive_speeds(command_after(probe, spin))
     if alignment:
         assert max(abs(v) for v in drive) < 1e-9

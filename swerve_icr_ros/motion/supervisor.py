@@ -260,10 +260,14 @@ class Supervisor:
             output = self.controller.wheels(pose, step.u_tilde, None, error,
                                             ControllerState.TRACKING
                                             if state is ControllerState.IDLE else state)
-        # The next cycle slows the motion while a wheel points away from its command.
+        # The next cycle slows the motion while a wheel points away from its command. Every
+        # wheel counts while the robot is asked to move, also when this cycle's command is
+        # zero (held angles are where the wheels were last sent): judging only the wheels
+        # that turn now would let the scale chatter between 0 and 1 at rest.
         self._alignment = 1.0
         if measured_steer is not None and self.controller.config.steer_alignment:
-            moving = np.abs(output.drive_speeds) >= self.controller.config.hold_speed
+            asked = self.motion.mode in (MotionMode.GOAL, MotionMode.PATH, MotionMode.VELOCITY)
+            moving = np.full(len(output.steer_angles), asked)
             self._alignment = steer_alignment_scale(output.steer_angles,
                                                     np.asarray(measured_steer), moving)
         return replace(output, alignment=self._alignment)
