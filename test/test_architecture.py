@@ -67,10 +67,10 @@ def test_node_constructors_are_short():
 
 
 def test_nothing_points_outside_the_repository():
-    """Docstrings, comments and the README cite docs/design.md, never ../shared."""
+    """Docstrings, comments and the README cite docs/design.md, never a folder beside the repo."""
     texts = package_files() + sorted((REPO / 'test').glob('*.py')) + [REPO / 'README.md']
     texts += sorted((REPO / 'config').glob('*.yaml')) + sorted((REPO / 'docs').glob('*.md'))
     for path in texts:
         text = path.read_text()
-        for needle in ('../shared', 'DESIGN' + '.md'):   # split: this file is checked too
+        for needle in ('../' + 'shared', 'DESIGN' + '.md'):   # split: this file is read too
             assert needle not in text, f'{path.relative_to(REPO)} cites {needle}'
