@@ -61,6 +61,8 @@ class HardwareNode(DriveNode):
         self.io = SparkDriveIO.open_bus(bus, modules, config, write_rate=rate,
                                         max_wheel_speed=self.geometry.max_wheel_speed,
                                         logger=self.get_logger())
+        self.get_logger().info(f'starting {2 * len(modules)} SPARK MAX on {bus.name}: firmware, '
+                               'configuration, status frames')
         try:
             self.io.start()
             self.start_drive(self.io, rate, Pose2D(0.0, 0.0, 0.0))
