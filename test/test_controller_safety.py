@@ -169,3 +169,14 @@ def test_sigint_while_driving_leaves_zero_drive(processes, probe, spin):
     assert code == 0, output
     spin(lambda: probe.drive_speeds(probe.commands[-1]) == [0.0] * N, 5.0,
          'the zero-drive command sent on exit')
+
+
+def test_another_commander_is_named(make_node, probe, spin):
+    """A second node publishing module_commands shows on the controller's diagnostics."""
+    make_node(ControllerNode)
+    probe.command_pub   # the probe becomes a second commander
+
+    def named():
+        values = probe.status('swerve_controller') or {}
+        return 'probe' in values.get('other_commanders', '') and values['level'] == 1
+    spin(named, 5.0, 'the other commander named, WARN')

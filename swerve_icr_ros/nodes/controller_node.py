@@ -122,6 +122,7 @@ class ControllerNode(ControllerReports, Node):
         self._last_diagnostics_ns = 0
         self._ticks = 0
         self._rejected_twists = 0
+        self.other_commanders = []
         self._wire()
         self.get_logger().info(
             f'master {self.geometry.names[self.geometry.master]}, k_p = '
@@ -300,11 +301,15 @@ class ControllerNode(ControllerReports, Node):
             self.geometry, self.get_clock().now().to_msg(), [math.nan] * n, [0.0] * n))
 
     def _check_commanders(self) -> None:
-        """Warn while another node publishes module_commands too."""
-        others = self.count_publishers(self.resolve_topic_name('module_commands')) - 1
-        if others > 0:
-            self.get_logger().warn(f'{others} other publisher(s) on module_commands: the '
-                                   'hardware holds zero drive until one is left')
+        """Warn (log and diagnostics) while another node publishes module_commands too."""
+        me = self.get_fully_qualified_name()
+        names = [f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in
+                 self.get_publishers_info_by_topic(self.resolve_topic_name('module_commands'))]
+        self.other_commanders = sorted(n for n in names if n != me)
+        if self.other_commanders:
+            self.get_logger().warn(f'other publishers on module_commands: '
+                                   f'{", ".join(self.other_commanders)}; the hardware holds '
+                                   'zero drive until one is left')
 
     # ---- parameters at run time, and the end -------------------------------------------
 

@@ -66,6 +66,9 @@ class ControllerReports:
             level, state = WARN, 'odometry lost'
             message = (f'no valid odometry for > {self.timing.odom_timeout:g} s on '
                        f'{self.resolve_topic_name("odom")}: stopped')
+        elif self.other_commanders:
+            level, state = WARN, self.controller.state.value
+            message = f'{state}; other publishers on module_commands: the hardware holds'
         else:
             level, state = OK, self.controller.state.value
             message = state
@@ -93,6 +96,7 @@ class ControllerReports:
                                 if self.controller.config.steer_alignment else 'off'),
             'rejected_odometry': self.supervisor.rejected_odometry,
             'rejected_cmd_vel': self._rejected_twists,
+            'other_commanders': ', '.join(self.other_commanders) or 'none',
             'mode': self.supervisor.motion.mode.value,
         }
         array = DiagnosticArray()
