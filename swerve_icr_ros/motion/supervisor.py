@@ -49,6 +49,13 @@ from swerve_icr_ros.motion.tracking import BodyTwistCommand
 
 __all__ = ['GoalStatus', 'Supervisor', 'SupervisorConfig']
 
+#: A planned goal has settled once no wheel is commanded faster than this (rad/s): the
+#: feedback k_p e then asks for under 1 mm/s at every wheel (e < 0.4 mm at k_p = 3 1/s).
+SETTLED_WHEEL_SPEED = 0.01
+
+#: The longest settling on a reached goal, in time constants 1/k_p of the feedback.
+SETTLE_TIME_CONSTANTS = 5.0
+
 
 class Supervisor:
     """Checks requests and odometry, drives, and keeps each request's status."""
@@ -70,6 +77,7 @@ class Supervisor:
         self._pending: Optional[tuple] = None   # (record, poses of a path or None)
         self._alignment = 1.0
         self._changes: list = []
+        self._settle_until: Optional[float] = None   # stamp (s) that ends the settling
 
     # ---- requests -----------------------------------------------------------------------
 
@@ -165,6 +173,7 @@ class Supervisor:
                 self.record = replace(record, status=status, reason=reason)
                 self._changes.append(self.record)
         self._pending = None
+        self._settle_until = None
         if self.motion.mode is not MotionMode.IDLE:
             self.motion.stop()
         self.controller.clear_goal()
@@ -248,7 +257,7 @@ class Supervisor:
             state = ControllerState.TRACKING
             error = pose_error(self.motion.goal, pose)
             if step.finished and self.controller.goal_reached(error):
-                self._succeed()
+                self._succeed(stamp)
                 state = ControllerState.REACHED
         elif self.record is not None and self.record.status is GoalStatus.SUCCEEDED:
             state = ControllerState.REACHED
@@ -260,6 +269,11 @@ class Supervisor:
             output = self.controller.wheels(pose, step.u_tilde, None, error,
                                             ControllerState.TRACKING
                                             if state is ControllerState.IDLE else state)
+        if self._settle_until is not None and (
+                stamp >= self._settle_until
+                or np.max(np.abs(output.drive_speeds)) <= SETTLED_WHEEL_SPEED):
+            self._settle_until = None   # settled on the goal: come to rest from here
+            self.motion.stop()
         # The next cycle slows the motion while a wheel points away from its command. Every
         # wheel counts while the robot is asked to move, also when this cycle's command is
         # zero (held angles are where the wheels were last sent): judging only the wheels
@@ -272,12 +286,22 @@ class Supervisor:
                                                     np.asarray(measured_steer), moving)
         return replace(output, alignment=self._alignment)
 
-    def _succeed(self) -> None:
-        """Mark the goal or path SUCCEEDED and come to rest within the limits."""
+    def _succeed(self, stamp: float) -> None:
+        """
+        Mark the goal or path SUCCEEDED; settle on it (a planned reference) or come to rest.
+
+        The paper's law stops inside the tolerances (its REACHED). A planned reference
+        keeps its feedback about the end pose until every commanded |psi_i| is at most
+        :data:`SETTLED_WHEEL_SPEED` (the error has decayed as exp(-k_p t) to well under a
+        millimetre), or for :data:`SETTLE_TIME_CONSTANTS` / k_p s, then comes to rest.
+        """
         if self.record is not None and self.record.status is GoalStatus.EXECUTING:
             self.record = replace(self.record, status=GoalStatus.SUCCEEDED, reason='reached')
             self._changes.append(self.record)
-        self.motion.stop()
+            if self.motion.tracker is not None:
+                self._settle_until = stamp + SETTLE_TIME_CONSTANTS / self.motion.kp
+        if self.motion.tracker is None:
+            self.motion.stop()
 
     def _jump(self, pose: Pose2D, stamp_ns: int) -> str:
         """Return why ``pose`` cannot follow the last odometry, or ''."""
