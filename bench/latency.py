@@ -10,6 +10,7 @@ of both processes. The highest rate is the fastest of a doubling sweep at which 
 99 % of the odometry is answered and the latency does not grow during the window.
 """
 
+import math
 import os
 from pathlib import Path
 import signal
@@ -144,14 +145,18 @@ def run() -> str:
     spinner.start()
     try:
         deadline = time.monotonic() + 30.0
+        goal_sent = -math.inf
         while not probe.driving:   # the controller is up, has odometry, tracks the goal
             if child.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError('the controller did not drive to the goal within 30 s')
             probe.publish_odometry()
-            if probe.answers:   # a goal needs valid odometry first; far, inside the workspace
+            # A goal needs valid odometry first; far, inside the workspace. Sent again only
+            # after a while: every new goal restarts its planned reference from rest.
+            if probe.answers and time.monotonic() - goal_sent > 5.0:
                 probe.goal_pub.publish(goal_message(40.0, 40.0, 3.0, 'odom',
                                                     node.get_clock().now().to_msg()))
-            time.sleep(0.05)
+                goal_sent = time.monotonic()
+            time.sleep(0.01)
         # One discarded second first: the controller's first tracking cycles (imports,
         # caches, DDS matching of the answer) are not the steady state being measured.
         _measure(probe, 100.0, 1.0)

@@ -15,7 +15,6 @@
     module_y: [0.5, 0.5, -0.5, -0.5]  # module y positions in base_link (left) [m]
     wheel_radius: 0.1  # wheel radius r [m]
     max_wheel_speed: 10.0  # Psi_max, the wheel speed limit (eq. 24) [rad/s]
-    max_wheel_acceleration: 20.0  # bound on every commanded change of wheel speed (safety stops excepted) [rad/s^2]
     master_module: rear_left  # the master module, whose ground velocity is controlled
     odom_frame: odom  # frame of the odometry pose (header.frame_id)
     base_frame: base_link  # frame of the odometry twist (child_frame_id)
@@ -23,12 +22,20 @@
     # ---- controller (swerve_controller)
     odom_timeout: 0.5  # no valid odometry for this long -> zero drive, steer held, goal aborted [s]
     diagnostics_period: 0.1  # seconds between /diagnostics messages; 0 = one per control cycle [s]
+    cmd_vel_stamped: false  # cmd_vel is geometry_msgs/TwistStamped (else Twist)
     kp: 0.4714  # k_p of u_tilde = k_p (x_d - x) (eq. 23); tau = 1/k_p [1/s]
     auto_gain: false  # take k_p per goal from the exact saturation bound
     max_auto_kp: 2.0  # upper limit of the auto gain; the actuator lags make the loop ring above about 1/(4 x drive lag) [1/s]
     position_tolerance: 0.005  # goal reached within this distance [m]
     yaw_tolerance: 0.005  # goal reached within this heading error [rad]
     steer_alignment: true  # slow the wheels while measured steer angles (joint_states) lag their commands
+    max_wheel_acceleration: 20.0  # bound on the change of every commanded drive speed |psi_i| (shared) [rad/s^2]
+    motion_profile: time_optimal  # 'time_optimal': plan the fastest reference under the wheel limits and track it with feed-forward; 'paper': the paper's law, eq. 20-23
+    path_speed: 0.0508  # base_link speed along follow_path (2 in/s) [m/s]
+    profile_margin: 0.02  # share of Psi_max and max_wheel_acceleration the planned reference leaves to the feedback (without it the limits clip the feedback and the robot lags)
+    tracking_kp: 3.0  # feedback gain about the planned reference (time_optimal goals and paths); the error decays as exp(-k_p t) [1/s]
+    drive_lag: 0.1  # time constant of the first-order lag of the drives that the reference allows for (the simulation drive_time_constant); 0 = the kinematic model of the paper [s]
+    cmd_vel_timeout: 0.5  # no cmd_vel for this long -> decelerate to rest [s]
     goal_max_age: 1.0  # a goal stamped longer ago than this (node clock) is rejected; a zero stamp means now [s]
     workspace: [-50.0, -50.0, 50.0, 50.0]  # [x_min, y_min, x_max, y_max] in the odometry frame: goals outside are rejected, odometry outside stops the robot [m]
     odometry_jump_margin: 0.05  # odometry may move this much more than the wheels allow between two messages; a larger jump stops the robot [m]
