@@ -7,8 +7,8 @@ import pytest
 
 from swerve_icr_ros.analysis.sim_session import (
     failed_exits, LOCKSTEP, parameter_argument, SimSession)
-from swerve_icr_ros.survey.execution import (cruise_speeds, segment_timeout, SegmentResult,
-                                             survey_problems)
+from swerve_icr_ros.survey.execution import (cruise_speeds, footprint_over_area,
+                                             segment_timeout, SegmentResult, survey_problems)
 
 V = 0.0508
 FOOTPRINT = (0.6, -0.6, 0.7, 0.6)
@@ -27,20 +27,36 @@ def two_speed_run(v1: float, v2: float):
     return t, np.column_stack([x, np.zeros_like(t), np.zeros_like(t)])
 
 
-def test_cruise_speeds_leave_out_the_ends_and_average_over_time():
+def test_cruise_speeds_count_only_the_sensor_over_the_area():
     """
-    Cruise [1, 9] s of a 4 s + 4 s run at 0.05 and 0.052 m/s: mean = distance / time.
+    0.05 m/s for 5 s then 0.052 m/s; the area is under the sensor from t = 1.05 to 8.95 s.
 
-    The windowed speed blends the two only around t = 5 s, inside the cruise, so the
-    time-weighted mean is (x(9) - x(1)) / 8 = (4 x 0.05 + 4 x 0.052) / 8 = 0.051.
+    The sensor bar [0.6, 0.7] passes x = 0.7525 at t = 1.05 s and its back leaves
+    x = 1.0554 at t = 8.95 s (0.6 + 0.25 + 3.95 x 0.052), so the recorded intervals from
+    1.06 to 8.94 s count: 3.94 s at each speed. The windowed speed ramps symmetrically
+    around t = 5 s, so the time-weighted mean is (0.05 + 0.052) / 2 = 0.051.
     """
     t, poses = two_speed_run(0.05, 0.052)
-    cruise = cruise_speeds(t, poses, FOOTPRINT, 0.0, 10.0, trim=1.0)
-    assert cruise['mean'] == pytest.approx(0.051, rel=1e-6)
+    area = np.array([[0.7525, -0.3], [1.0554, -0.3], [1.0554, 0.3], [0.7525, 0.3]])
+    cruise = cruise_speeds(t, poses, FOOTPRINT, area, 0.0, 10.0)
+    assert cruise['mean'] == pytest.approx(0.051, rel=1e-9)
     assert cruise['min'] == pytest.approx(0.05, rel=1e-9)
     assert cruise['max'] == pytest.approx(0.052, rel=1e-9)
-    assert (cruise['from'], cruise['to']) == (1.0, 9.0)
-    assert cruise_speeds(t, poses, FOOTPRINT, 4.0, 5.5, trim=1.0) is None
+    assert cruise['from'] == pytest.approx(1.06) and cruise['to'] == pytest.approx(8.94)
+    assert cruise_speeds(t, poses, FOOTPRINT, area, 9.5, 10.0) is None
+
+
+def test_footprint_over_area_by_separating_axes():
+    """Apart, touching (apart), overlapping, turned 90 degrees, and a diamond off a corner."""
+    area = np.array([[1.0, -0.3], [1.4, -0.3], [1.4, 0.3], [1.0, 0.3]])
+    poses = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.31, 0.0, 0.0],
+                      [1.5, -0.35, np.pi / 2]])
+    assert footprint_over_area(poses, FOOTPRINT, area).tolist() == [False, False, True, True]
+    # A 0.1 m square turned 45 degrees, centre 0.06 m left of and above the corner (1.0,
+    # 0.3): L1 distance 0.12 > half diagonal 0.0707, although the bounding boxes overlap.
+    square = (-0.05, -0.05, 0.05, 0.05)
+    diamond = np.array([[0.94, 0.36, np.pi / 4], [0.97, 0.33, np.pi / 4]])
+    assert footprint_over_area(diamond, square, area).tolist() == [False, True]
 
 
 def result(index, kind='survey', outcome='succeeded', cruise=None, reason=''):
@@ -68,7 +84,7 @@ def test_every_shortfall_is_named():
     assert '2 segment(s) not run' in text
     assert 'coverage 90.000 % is below 99.5 %' in text
     assert '3 wheel violation(s)' in text
-    assert 'segment 1 (lane 1) cruised at' in text
+    assert 'segment 1 (lane 1) swept the area at' in text
     assert len(problems) == 5
 
 
@@ -95,7 +111,8 @@ def test_the_simulation_gets_lockstep_and_overrides_after_the_files(tmp_path):
     assert 'real_time_factor:=2.0' in args
     assert f'real_time_factor:={LOCKSTEP["real_time_factor"]!r}' not in args
     controller = session.command('controller')
-    assert controller[-2:] == ['-p', 'kp:=2.0'] and 'lockstep:=true' not in controller
+    assert controller[-4:] == ['-p', 'odom_timeout:=10.0', '-p', 'kp:=2.0']
+    assert 'lockstep:=true' not in controller
     with pytest.raises(ValueError, match='unknown executable'):
         SimSession(files, tmp_path, {'hardware': {}})
     with pytest.raises(FileNotFoundError, match='a.yaml'):

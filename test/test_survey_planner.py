@@ -77,9 +77,10 @@ def test_default_plan_covers_the_area_safely_at_the_estimated_time():
     assert plan.lane_count == 2
     a, v, vt = 2.0, 0.0508, 0.25  # a = 20 rad/s^2 * 0.1 m
     brake = v * v / (2 * a)
-    lane = 2.0 + 0.1 + 2 * (0.02 + brake)            # sensor wholly before to wholly past
+    lead_in = 0.05                                    # at survey speed before the area
+    lane = 2.0 + 0.1 + 2 * (0.02 + brake) + lead_in   # sensor wholly before to wholly past
     pitch = (2.04 - 1.2)                              # the two lanes' lateral distance
-    start_u, start_v = 1.0 - 0.7 - 0.02 - brake, -1.0 - 0.02 + 0.6
+    start_u, start_v = 1.0 - 0.7 - 0.02 - brake - lead_in, -1.0 - 0.02 + 0.6
     approach = math.hypot(start_u, start_v)
     pieces = [(approach, vt), (lane, v), (lane, vt), (pitch, vt), (lane, v), (lane, vt)]
     expected = sum(length / speed + speed / a for length, speed in pieces) + 5 * 0.5

@@ -28,9 +28,15 @@ MODULES = {'sim_hardware': 'swerve_icr_ros.nodes.sim_hardware_node',
            'controller': 'swerve_icr_ros.nodes.controller_node'}
 
 #: The simulation's parameters for a lockstep run on its own clock. command_timeout is how
-#: long a tick waits for the controller's answer: longer than any scheduling hiccup.
-LOCKSTEP = {'lockstep': True, 'publish_clock': True, 'command_timeout': 1.0,
+#: long (wall time) a tick waits for the controller's answer: longer than a reliable DDS
+#: sample's repair after a loss on a loaded machine (seen: > 0.5 s), while simulated time
+#: stands still, so a late message does not change the motion.
+LOCKSTEP = {'lockstep': True, 'publish_clock': True, 'command_timeout': 5.0,
             'real_time_factor': 20.0}
+
+#: The controller's in a lockstep run: its odometry watchdog (wall time) waits longer than
+#: the simulation does for a command, so a repaired message is no lost odometry.
+CONTROLLER_LOCKSTEP = {'odom_timeout': 10.0}
 
 
 def executable(name: str) -> list:
@@ -71,7 +77,8 @@ class SimSession:
 
     ``params_files`` go to both, in order (a later file wins); ``overrides`` maps an
     executable name to {parameter: value} given with ``-p`` (these win over the files);
-    the simulation always gets :data:`LOCKSTEP` first, so an override can change it;
+    the simulation gets :data:`LOCKSTEP` and the controller :data:`CONTROLLER_LOCKSTEP`
+    first, so an override can change them;
     ``ros_args`` (e.g. ``['-r', '__ns:=/robot']``) go to both.
     """
 
@@ -82,7 +89,8 @@ class SimSession:
         """Remember what to start; nothing runs before :meth:`start`."""
         self.params_files = [Path(p) for p in params_files]
         self.log_dir = Path(log_dir)
-        self.overrides = {'sim_hardware': dict(LOCKSTEP), 'controller': {}}
+        self.overrides = {'sim_hardware': dict(LOCKSTEP),
+                          'controller': dict(CONTROLLER_LOCKSTEP)}
         for name, values in (overrides or {}).items():
             if name not in self.overrides:
                 raise ValueError(f'unknown executable {name!r}; expected one of {self.NAMES}')

@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Quaternion
 from nav_msgs.msg import Odometry, Path
 import numpy as np
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -40,7 +40,7 @@ STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 OUTCOMES = {GoalStatus.STATUS_SUCCEEDED: 'succeeded', GoalStatus.STATUS_CANCELED: 'canceled',
             GoalStatus.STATUS_ABORTED: 'aborted'}
-REST_TIME, STALL_TIMEOUT = 0.5, 20.0   # robot s still = at rest; wall s without odometry
+REST_TIME, STALL_TIMEOUT = 0.3, 20.0   # robot s still = at rest; wall s without odometry
 
 
 class SurveyNode(Node):
@@ -61,6 +61,7 @@ class SurveyNode(Node):
                 s for s in parameter_specs(MotionConfig) if s.name == 'max_wheel_acceleration'))
         self.controller = self.get_namespace().rstrip('/') + '/swerve_controller'
         self.record_topic = self.resolve_topic_name(record_topic)
+        self.controller_logger = self.controller.strip('/').replace('/', '.')
         self.track = {}        # stamp ns -> (x, y, yaw) of the recorded topic
         self.recent = deque(maxlen=2000)   # (stamp ns, x, y), newest last
         self.odometry = None   # (stamp ns, Pose2D, frame) of the newest odometry
@@ -72,6 +73,8 @@ class SurveyNode(Node):
         self.create_subscription(GoalStatusArray, 'swerve_controller/goal_status',
                                  self._on_status, STATUS_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
+        self.controller_logs = []   # the controller's warnings and errors from /rosout
+        self.create_subscription(Log, '/rosout', self._on_log, 100)
         self.path_pub = self.create_publisher(Path, 'follow_path', 10)
         self.set_parameters_client = self.create_client(
             SetParameters, 'swerve_controller/set_parameters')
@@ -95,6 +98,17 @@ class SurveyNode(Node):
         for status in array.status:
             if status.name == self.controller:
                 self.diagnostics = {kv.key: kv.value for kv in status.values}
+
+    def _on_log(self, msg: Log) -> None:
+        if msg.name == self.controller_logger and msg.level >= Log.WARN:
+            self.controller_logs.append(msg.msg)
+
+    def controller_has_odometry(self) -> bool:
+        """Return whether the controller's diagnostics show odometry younger than 0.5 s."""
+        try:
+            return float(self.diagnostics.get('odom_age', 'inf')) < 0.5
+        except ValueError:
+            return False
 
     def path_message(self, poses, frame: str, stamp) -> Path:
         """Return a nav_msgs/Path through ``poses`` (Pose2D) in ``frame``, stamped."""
@@ -155,9 +169,10 @@ class SurveyDriver:
                         f'odometry on {node.resolve_topic_name("odom")}')
         self.spin_until(lambda: node.count_subscribers(node.resolve_topic_name('follow_path'))
                         and node.set_parameters_client.service_is_ready()
-                        and node.cancel_client.service_is_ready(),
-                        f'the controller {node.controller} (follow_path, set_parameters, '
-                        f'cancel)')
+                        and node.cancel_client.service_is_ready()
+                        and node.controller_has_odometry(),
+                        f'the controller {node.controller} with odometry (follow_path, '
+                        f'set_parameters, cancel, /diagnostics)')
         return node.odometry[1]
 
     def call(self, client, request, what: str):
@@ -192,6 +207,7 @@ class SurveyDriver:
             result.outcome, result.reason = 'aborted', refused
             return result
         stamp, key = self.fresh_stamp()
+        logs_before = len(node.controller_logs)
         node.path_pub.publish(node.path_message(segment.poses, node.odometry[2], stamp))
         timeout = segment_timeout(estimate)
 
@@ -203,22 +219,29 @@ class SurveyDriver:
             result.outcome = OUTCOMES[node.statuses[key].status]
             result.t_end = (self.robot_ns() - self.t0_ns) * 1e-9
             if not result.succeeded:
-                result.reason = self.reason(node.statuses[key].status)
+                result.reason = self.reason(node.statuses[key].status, logs_before)
         else:
             result.outcome = 'timed out'
             result.reason = f'no end within {timeout:.1f} s'
             result.t_end = (self.robot_ns() - self.t0_ns) * 1e-9
         return result
 
-    def reason(self, status: int) -> str:
-        """Return the controller's reason for an ended path, from /diagnostics (1 s)."""
+    def reason(self, status: int, logs_before: int) -> str:
+        """
+        Return the controller's reason for an ended path: /diagnostics, else its log.
+
+        /diagnostics (``goal_status``, ``goal_reason``) within 1 s; a path refused outright
+        may not reach them, so then the controller's newest warning or error on /rosout
+        since the path was sent.
+        """
         name = {GoalStatus.STATUS_CANCELED: 'CANCELED', GoalStatus.STATUS_ABORTED: 'ABORTED'}
         try:
             self.spin_until(lambda: self.node.diagnostics.get('goal_status') == name[status],
                             'the reason on /diagnostics', wall_timeout=1.0)
+            return self.node.diagnostics.get('goal_reason', '') or 'no reason given'
         except RuntimeError:
-            return 'no reason on /diagnostics'
-        return self.node.diagnostics.get('goal_reason', '') or 'no reason given'
+            logs = self.node.controller_logs[logs_before:]
+            return f'the controller: {logs[-1]}' if logs else 'no reason given'
 
     def drive(self, plan) -> list:
         """Drive every segment in order; on a failure cancel, come to rest, skip the rest."""
@@ -229,6 +252,8 @@ class SurveyDriver:
             estimate = segment.duration(plan.acceleration, self.node.survey.arrival_time)
             self.log.info(f'segment {i + 1}/{len(results)}: {segment.label} at '
                           f'{segment.speed:g} m/s, about {estimate:.1f} s')
+            if segment.kind == 'survey':
+                self.wait_at_rest()   # the lane starts from rest at its first pose
             results[i] = self.drive_segment(i, segment, estimate)
             if not results[i].succeeded:
                 self.log.error(results[i].describe())
@@ -237,12 +262,15 @@ class SurveyDriver:
         return results
 
     def stop_safely(self) -> None:
-        """Cancel the path and wait until the robot has been still for REST_TIME."""
+        """Cancel the path and wait until the robot is at rest."""
         try:
             self.call(self.node.cancel_client, Trigger.Request(), 'cancel')
         except RuntimeError as error:
             self.log.error(f'cancel: {error}')
+        self.wait_at_rest()
 
+    def wait_at_rest(self) -> None:
+        """Spin until the recorded pose moved less than 0.1 mm over the last REST_TIME."""
         def at_rest():
             recent = np.array(self.node.recent)
             if len(recent) < 2 or recent[-1, 0] - recent[0, 0] < REST_TIME * 1e9:
@@ -265,8 +293,9 @@ class SurveyDriver:
                    header=f'{self.node.record_topic}: t (s), x (m), y (m), yaw (rad)')
         for result in results:
             if result.kind == 'survey' and result.succeeded:
-                result.cruise = cruise_speeds(times, poses, config.footprint, result.t_start,
-                                              result.t_end, window=config.speed_window)
+                result.cruise = cruise_speeds(times, poses, config.footprint, config.polygon,
+                                              result.t_start, result.t_end,
+                                              config.speed_window)
         report = verify_survey(times, poses, config.footprint, geometry.positions,
                                config.wheel_contact_width, config.area, config.survey_speed,
                                geometry.names, config.cell_size, config.speed_tolerance,
@@ -292,7 +321,8 @@ def summary_table(summary: dict, results) -> str:
              f'| {100 * summary["coverage"]:.3f} % | {summary["violation_count"]} | '
              f'{summary["total_time"]:.1f} | {summary.get("estimated_time", math.nan):.1f} | '
              f'{summary["efficiency"]:.3f} |', '',
-             '| segment | kind | outcome | speed (m/s) | cruise mean [min, max] (m/s) |',
+             '| segment | kind | outcome | speed (m/s) | over the area: mean [min, max] '
+             '(m/s) |',
              '|---|---|---|---|---|']
     for r in results:
         cruise = (f'{r.cruise["mean"]:.5f} [{r.cruise["min"]:.5f}, {r.cruise["max"]:.5f}]'

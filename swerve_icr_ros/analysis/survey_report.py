@@ -154,7 +154,7 @@ def _markdown(summary: dict, report: SurveyReport) -> str:
               f'speed) / total time. Cells {report.cell_size[0] * 1000:.2f} mm.', '']
     if summary.get('segment_results'):
         lines += ['## Segments', '', '| segment | kind | outcome | start (s) | end (s) | '
-                  'cruise mean [min, max] (m/s) |', '|---|---|---|---|---|---|']
+                  'over the area: mean [min, max] (m/s) |', '|---|---|---|---|---|---|']
         lines += [_segment_row(r) for r in summary['segment_results']] + ['']
     if report.violations:
         lines += ['## Violations', '', '| wheel | from (s) | to (s) | x (m) | y (m) | cells |',

@@ -53,6 +53,9 @@ class SurveyConfig:
     lane_overlap: float = parameter(0.02, 'overlap of neighbouring lanes, and how far the '
                                     'sensor sweeps beyond each edge of the area', unit='m',
                                     low=0.005, high=1.0)
+    lead_in: float = parameter(0.05, 'distance each lane is driven at survey speed before '
+                               'the sensor reaches the area, for the start to settle',
+                               unit='m', low=0.0, high=1.0)
     wheel_margin: float = parameter(0.02, 'least distance from a wheel contact to the edges '
                                     'of the swept strip and to the area before it is swept',
                                     unit='m', low=0.0, high=1.0)

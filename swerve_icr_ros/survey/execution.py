@@ -59,25 +59,52 @@ class SegmentResult:
         return asdict(self)
 
 
-def cruise_speeds(times: Sequence[float], poses: np.ndarray, footprint, t_start: float,
-                  t_end: float, trim: float = 1.0, window: float = 0.1) -> Optional[dict]:
+def footprint_over_area(poses: np.ndarray, footprint, polygon: np.ndarray) -> np.ndarray:
     """
-    Return the sensor speed statistics of a segment's cruise, or None if it has none.
+    Return, per pose, whether the footprint rectangle overlaps the convex area (N,) bool.
 
-    The cruise is [t_start + trim, t_end - trim]: ``trim`` leaves out the start (steer
-    alignment, acceleration) and the arrival. Speeds are the verifier's: the footprint
-    centre over ``window`` s. Returns mean, min, max (m/s) and the time span used.
+    Separating axes: two convex polygons are apart exactly when their projections onto the
+    normal of some edge of either one do not overlap; touching counts as apart.
+    """
+    pose = np.asarray(poses, float)
+    x0, y0, x1, y1 = footprint
+    box = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+    corners = np.stack([pose[:, 0:1] + c * box[:, 0] - s * box[:, 1],
+                        pose[:, 1:2] + s * box[:, 0] + c * box[:, 1]], axis=-1)   # (N, 4, 2)
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    area_axes = np.broadcast_to(np.column_stack([-edges[:, 1], edges[:, 0]]),
+                                (len(pose), len(polygon), 2))
+    box_axes = np.stack([np.column_stack([c[:, 0], s[:, 0]]),
+                         np.column_stack([-s[:, 0], c[:, 0]])], axis=1)           # (N, 2, 2)
+    axes = np.concatenate([area_axes, box_axes], axis=1)                           # (N, m, 2)
+    on_box = np.einsum('nmd,npd->nmp', axes, corners)
+    on_area = np.einsum('nmd,pd->nmp', axes, polygon)
+    apart = ((on_box.max(axis=2) <= on_area.min(axis=2))
+             | (on_area.max(axis=2) <= on_box.min(axis=2)))
+    return ~apart.any(axis=1)
+
+
+def cruise_speeds(times: Sequence[float], poses: np.ndarray, footprint, polygon: np.ndarray,
+                  t_start: float, t_end: float, window: float = 0.1) -> Optional[dict]:
+    """
+    Return the sensor speed statistics of a segment while it is over the area, or None.
+
+    The recorded intervals in [t_start, t_end] with the footprint over the area (convex
+    ``polygon``, (k, 2)) at both ends count. Speeds are the verifier's: the footprint
+    centre over ``window`` s. Returns mean (time-weighted), min, max (m/s) and the time
+    span used.
     """
     t = np.asarray(times, float)
     speeds = sensor_speeds(t, poses, footprint, window)
-    middle = 0.5 * (t[:-1] + t[1:])
-    mask = (middle >= t_start + trim) & (middle <= t_end - trim)
+    over = footprint_over_area(poses, footprint, np.asarray(polygon, float))
+    mask = over[:-1] & over[1:] & (t[:-1] >= t_start) & (t[1:] <= t_end)
     if not np.any(mask):
         return None
     weights = np.diff(t)[mask]
     return {'mean': float(np.average(speeds[mask], weights=weights)),
             'min': float(speeds[mask].min()), 'max': float(speeds[mask].max()),
-            'from': float(t_start + trim), 'to': float(t_end - trim)}
+            'from': float(t[:-1][mask].min()), 'to': float(t[1:][mask].max())}
 
 
 def survey_problems(results: Sequence[SegmentResult], coverage: float, violations: int,
@@ -87,8 +114,8 @@ def survey_problems(results: Sequence[SegmentResult], coverage: float, violation
     Return why the survey is not complete and verified ([] when it is).
 
     Complete: every segment succeeded. Verified: coverage >= ``min_coverage``, no wheel
-    violation, and every survey segment's cruise within +-``speed_band`` of the survey
-    speed.
+    violation, and every survey segment within +-``speed_band`` of the survey speed all
+    the time its sensor is over the area.
     """
     problems = [result.describe() for result in results
                 if not result.succeeded and result.outcome != 'not run']
@@ -105,7 +132,7 @@ def survey_problems(results: Sequence[SegmentResult], coverage: float, violation
             cruise = result.cruise
             if cruise['min'] < low or cruise['max'] > high:
                 problems.append(
-                    f'segment {result.index + 1} ({result.label}) cruised at '
+                    f'segment {result.index + 1} ({result.label}) swept the area at '
                     f'{cruise["min"]:.5f} to {cruise["max"]:.5f} m/s, outside '
                     f'{survey_speed:g} m/s +-{100 * speed_band:g} %')
     return problems

@@ -12,8 +12,9 @@ Why it is safe, given l_min + margin <= b_i - c, b_i + c <= l_max - margin (the 
 strip holds every wheel track) and a_i + c + margin <= f_max (every wheel behind the
 sensor's front edge): on a lane every wheel rolls inside the lane's strip and behind the
 front edge, i.e. on floor the sensor swept earlier; the return runs in the same strip over
-floor swept on the way in; the lane start is ``lane_overlap`` + the braking distance before
-the area, so the sideways steps run off the area. Before the first lane the robot keeps to
+floor swept on the way in; the lane start is ``lane_overlap`` + the braking distance +
+``lead_in`` before the area (the start transient settles before the sensor reaches it), so
+the sideways steps run off the area. Before the first lane the robot keeps to
 clean floor (:mod:`transit`), turning only where no wheel can reach the area.
 
 Time: each straight piece with the controller stopping at its ends takes l/v + v/a
@@ -171,7 +172,7 @@ def _comb(config: SurveyConfig, positions, lane_angle: float, drive_angle: float
         offsets = offsets[::-1]
     # Per lane: from the sensor wholly before the area's part in its strip to wholly past.
     extents = [band_extent(u, v, lateral + l_min, lateral + l_max) for lateral in offsets]
-    starts = [low - f_max - run for low, _ in extents]
+    starts = [low - f_max - run - config.lead_in for low, _ in extents]
     ends = [high - f_min + run for _, high in extents]
     heading = float(wrap_angle(lane_angle - drive_angle))
 
