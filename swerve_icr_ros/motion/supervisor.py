@@ -49,12 +49,12 @@ from swerve_icr_ros.motion.tracking import BodyTwistCommand
 
 __all__ = ['GoalStatus', 'Supervisor', 'SupervisorConfig']
 
-#: A planned goal has settled once no wheel is commanded faster than this (rad/s): the
-#: feedback k_p e then asks for under 1 mm/s at every wheel (e < 0.4 mm at k_p = 3 1/s).
+#: A planned goal has settled once no wheel is commanded, nor would be asked by k_p e about
+#: the goal, faster than this (rad/s): under 1 mm/s at every wheel (e < 0.33 mm at k_p = 3).
 SETTLED_WHEEL_SPEED = 0.01
 
 #: The longest settling on a reached goal, in time constants 1/k_p of the feedback.
-SETTLE_TIME_CONSTANTS = 5.0
+SETTLE_TIME_CONSTANTS = 10.0
 
 
 class Supervisor:
@@ -270,8 +270,7 @@ class Supervisor:
                                             ControllerState.TRACKING
                                             if state is ControllerState.IDLE else state)
         if self._settle_until is not None and (
-                stamp >= self._settle_until
-                or np.max(np.abs(output.drive_speeds)) <= SETTLED_WHEEL_SPEED):
+                stamp >= self._settle_until or self._settled(pose, output)):
             self._settle_until = None   # settled on the goal: come to rest from here
             self.motion.stop()
         # The next cycle slows the motion while a wheel points away from its command. Every
@@ -292,8 +291,9 @@ class Supervisor:
 
         The paper's law stops inside the tolerances (its REACHED). A planned reference
         keeps its feedback about the end pose until every commanded |psi_i| is at most
-        :data:`SETTLED_WHEEL_SPEED` (the error has decayed as exp(-k_p t) to well under a
-        millimetre), or for :data:`SETTLE_TIME_CONSTANTS` / k_p s, then comes to rest.
+        :data:`SETTLED_WHEEL_SPEED` and so would be the feedback about the goal itself (the
+        error has decayed as exp(-k_p t) to well under a millimetre), or for at most
+        :data:`SETTLE_TIME_CONSTANTS` / k_p s, then comes to rest.
         """
         if self.record is not None and self.record.status is GoalStatus.EXECUTING:
             self.record = replace(self.record, status=GoalStatus.SUCCEEDED, reason='reached')
@@ -302,6 +302,24 @@ class Supervisor:
                 self._settle_until = stamp + SETTLE_TIME_CONSTANTS / self.motion.kp
         if self.motion.tracker is None:
             self.motion.stop()
+
+    def _settled(self, pose: Pose2D, output: ControlOutput) -> bool:
+        """
+        Return whether the robot has settled on its goal.
+
+        Every commanded |psi_i| and every |psi_i| the feedback k_p e about the goal itself
+        would ask for are at most :data:`SETTLED_WHEEL_SPEED`; the latter is bounded by
+        k_p (|e_xy| + |e_theta| rho_max) / r, rho_max the farthest module from base_link.
+        (The commands alone are not enough: with ``drive_lag`` the feedback compares the
+        pose with where lagging drives would be, which may be millimetres short of it.)
+        """
+        if np.max(np.abs(output.drive_speeds)) > SETTLED_WHEEL_SPEED:
+            return False
+        g = self.controller.geometry
+        e = pose_error(self.motion.goal, pose)
+        reach = float(np.max(np.linalg.norm(g.positions, axis=1)))
+        asked = self.motion.kp * (math.hypot(e[0], e[1]) + abs(e[2]) * reach) / g.wheel_radius
+        return asked <= SETTLED_WHEEL_SPEED
 
     def _jump(self, pose: Pose2D, stamp_ns: int) -> str:
         """Return why ``pose`` cannot follow the last odometry, or ''."""
