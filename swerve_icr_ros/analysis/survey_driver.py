@@ -259,6 +259,8 @@ class SurveyDriver:
                 self.log.error(results[i].describe())
                 self.stop_safely()
                 break
+        else:
+            self.wait_at_rest()   # the recording ends with the robot stopped
         return results
 
     def stop_safely(self) -> None:

@@ -51,6 +51,7 @@ def run_survey(options, ros_args) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
+    from std_srvs.srv import Trigger
 
     from swerve_icr_ros.analysis.sim_session import failed_exits, SimSession
     from swerve_icr_ros.analysis.survey_driver import SurveyDriver, SurveyNode
@@ -69,7 +70,7 @@ def run_survey(options, ros_args) -> int:
     output.mkdir(parents=True, exist_ok=True)
     rclpy.init(args=['--ros-args', '--params-file', str(params), *ros_args],
                signal_handler_options=SignalHandlerOptions.NO)
-    node, session, code = None, None, 1
+    node, session, driver, code = None, None, None, 1
     executor = SingleThreadedExecutor()
     try:
         node = SurveyNode('sim/ground_truth' if options.sim else 'odom')
@@ -98,10 +99,14 @@ def run_survey(options, ros_args) -> int:
     except SurveyPlanError as error:
         _refused(output, str(error))
         print(f'survey refused: {error}', file=sys.stderr)
-    except (RuntimeError, ValueError, TimeoutError) as error:
-        print(f'survey failed: {error} (output in {output})', file=sys.stderr)
-    except KeyboardInterrupt:
-        print('survey interrupted', file=sys.stderr)
+    except (RuntimeError, ValueError, TimeoutError, KeyboardInterrupt) as error:
+        print(f'survey failed: {str(error) or "interrupted"} (output in {output})',
+              file=sys.stderr)
+        if driver is not None and session is None:   # a real robot: stop the path
+            try:
+                driver.call(node.cancel_client, Trigger.Request(), 'cancel')
+            except (RuntimeError, KeyboardInterrupt):
+                print('survey: cancel got no answer: stop the robot', file=sys.stderr)
     finally:
         if session is not None and session.children:
             for problem in failed_exits(session.stop()):
