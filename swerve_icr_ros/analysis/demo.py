@@ -245,7 +245,8 @@ def _run(options) -> int:
         recorder = drive_once(options, config, profile, {'motion_profile': profile}, request,
                               lambda r, t0: r.latest_truth() >= t0 + options.duration * 1e9)
         t, pose, steer, drive, u = recorder.series(geometry, profile == 'time_optimal')
-        runs.append(Run(f'{profile}, goal ({goal.x:g}, {goal.y:g}, {goal.theta:g})',
+        name = {'paper': 'paper law', 'time_optimal': 'time-optimal'}[profile]
+        runs.append(Run(f'{name}, goal ({goal.x:g}, {goal.y:g}, {goal.theta:g})',
                         geometry, t, pose, drive, steer, u, goal, float(shared['kp'])))
         np.savez(output / f'{profile}.npz', t=t, pose=pose, steer=steer, drive=drive, u=u)
         print(f'demo: {runs[-1].label}: {len(t)} cycles recorded', flush=True)

@@ -196,8 +196,10 @@ def write_goal_comparison(runs: Sequence[Run], max_acceleration: float, bound: f
             if math.isfinite(arrival):
                 ax.axvline(arrival, color='tab:green', ls='-.', lw=1)
             ax.grid(True, alpha=0.3)
-        column[0].set_title(f'{run.label}\nwithin 1 mm & 1 mrad from {arrival:.2f} s '
-                            f'(grey: time-optimal bound {bound:.2f} s)', fontsize=9)
+        when = (f'within 1 mm & 1 mrad from {arrival:.2f} s (green)' if math.isfinite(arrival)
+                else 'never within 1 mm & 1 mrad (it stops inside the goal tolerances)')
+        column[0].set_title(f'{run.label}\n{when}; grey: time-optimal bound {bound:.2f} s',
+                            fontsize=9)
         for i, name in enumerate(g.names):
             column[1].plot(run.t, np.abs(run.drive_speeds[:, i]), lw=1, label=name)
             column[2].plot(run.t[1:], drive_rates(run.t, run.drive_speeds)[:, i], lw=1,
@@ -219,7 +221,7 @@ def write_path_figure(run: PathRun, path: Path) -> Path:
     """Draw the path (planned and driven), the cross-track error and the speed over time."""
     index, along, across = cross_track(run)
     on = straight_mask(run)
-    fig = plt.figure(figsize=(12.0, 6.5))
+    fig = plt.figure(figsize=(12.0, 8.0))
     ax = fig.add_subplot(1, 2, 1)
     ax.plot(run.waypoints[:, 0], run.waypoints[:, 1], 'o--', color='grey', label='path')
     ax.plot(run.pose[:, 0], run.pose[:, 1], color='tab:orange', lw=1.5, label='base_link')
@@ -229,7 +231,7 @@ def write_path_figure(run: PathRun, path: Path) -> Path:
     ax.set_title(f'{run.label}: path in odom', fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
-    top = fig.add_subplot(2, 2, 2)
+    top = fig.add_subplot(3, 2, 2)
     top.plot(run.t, 1e3 * across, color='tab:blue', lw=1, label='cross-track error')
     top.plot(run.t[~on], 1e3 * across[~on], '.', color='lightgrey', ms=2,
              label=f'near a corner (< {1e3 * run.corner_margin:.0f} mm)')
@@ -239,7 +241,18 @@ def write_path_figure(run: PathRun, path: Path) -> Path:
     top.set_title('cross-track error; red: the 2 mm peak target on the straights', fontsize=9)
     top.legend(fontsize=8)
     top.grid(True, alpha=0.3)
-    bottom = fig.add_subplot(2, 2, 4, sharex=top)
+    corners = np.nonzero(np.diff(index))[0]
+    if len(corners):
+        zoom = fig.add_subplot(3, 2, 4)
+        t_corner = run.t[corners[0]]
+        near = np.abs(run.t - t_corner) <= 4.0
+        zoom.plot(run.t[near], 1e3 * across[near], color='tab:blue', lw=1)
+        zoom.plot(run.t[near & ~on], 1e3 * across[near & ~on], '.', color='lightgrey', ms=2)
+        zoom.set_ylabel('cross-track (mm)')
+        zoom.set_title(f'zoom: the first corner (t = {t_corner:.1f} s); grey: not a straight part',
+                       fontsize=9)
+        zoom.grid(True, alpha=0.3)
+    bottom = fig.add_subplot(3, 2, 6, sharex=top)
     bottom.plot(run.t[1:], 1e3 * ground_speed(run), lw=1, label='ground speed')
     for share in (0.98, 1.02):
         bottom.axhline(1e3 * share * run.path_speed, color='red', ls='--', lw=1)
