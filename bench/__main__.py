@@ -8,7 +8,8 @@ machines this runs on are shared and absolute times move with their load.
 import importlib
 import sys
 
-BENCHMARKS = ('bench.compute', 'bench.latency', 'bench.cpu', 'bench.bus_load')
+BENCHMARKS = ('bench.compute', 'bench.latency', 'bench.cpu', 'bench.bus_load',
+              'bench.motion_profile')
 
 
 def main() -> int:

@@ -8,10 +8,16 @@ controller cycle (MasterSlaveController.update) measured in the same run. Then t
 MotionCommander drives the core plant (default lags: steer 0.05 s and 6 rad/s, drive
 0.1 s) at 100 Hz, without ROS: time until the pose stays within 1 mm and 1 mrad, its ratio
 to the time-optimal bound, overshoot along the line, peak |psi| and peak |d psi/dt|.
+Last, the same goal through the real nodes (the demo's lockstep session), checked against
+the issue's targets.
 """
 
 import math
+import os
+from pathlib import Path
+import tempfile
 import timeit
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -67,6 +73,55 @@ def _through_plant(geometry, profile, seconds=12.0, dt=0.01):
     return settle, 1e3 * overshoot, peak_speed, peak_rate
 
 
+def _through_nodes(geometry, bound: float) -> list:
+    """
+    Drive the paper goal with time_optimal through the real nodes (the demo's sessions).
+
+    Returns report lines against the issue's targets: arrival within 1.2 x the bound,
+    overshoot <= 1 mm, peak |psi| <= Psi_max, peak |d psi/dt| <= 1.01 a_max.
+    """
+    import rclpy
+
+    from swerve_icr_ros.analysis.demo import drive_once
+    from swerve_icr_ros.analysis.figures import Run
+    from swerve_icr_ros.analysis.motion_figures import goal_row
+    from swerve_icr_ros.nodes.send_goal import send_goal
+    from swerve_icr_ros.resources import config_file
+
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    goal = Pose2D(1.0, 1.0, 1.0)
+    rclpy.init(args=[])
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            recorder = drive_once(
+                SimpleNamespace(output=Path(folder)), config_file('swerve.yaml'), 'bench',
+                {'motion_profile': 'time_optimal'},
+                lambda node, ex: send_goal(node, ex, goal.x, goal.y, goal.theta, 'odom',
+                                           timeout=20.0),
+                lambda r, t0: r.latest_truth() >= t0 + 6e9)
+    finally:
+        rclpy.try_shutdown()
+    t, pose, steer, drive, u = recorder.series(geometry, True)
+    row = goal_row(Run('nodes', geometry, t, pose, drive, steer, u, goal, 0.0), bound)
+    a_max = MotionConfig().max_wheel_acceleration
+    checks = [
+        (row['ratio to the bound'] <= 1.2, 'within 1 mm / 1 mrad from '
+         f"{row['t within 1 mm & 1 mrad (s)']:.3f} s = {row['ratio to the bound']:.3f} x the "
+         f'bound {bound:.3f} s (target <= 1.2 x = {1.2 * bound:.3f} s)'),
+        (row['overshoot (mm)'] <= 1.0, f"overshoot {row['overshoot (mm)']:.3f} mm, "
+         f"{row['overshoot (mrad)']:.3f} mrad (target <= 1 mm)"),
+        (row['peak |psi| (rad/s)'] <= geometry.max_wheel_speed,
+         f"peak |psi| {row['peak |psi| (rad/s)']:.3f} rad/s (Psi_max "
+         f'{geometry.max_wheel_speed:g})'),
+        (row['peak |dpsi/dt| (rad/s^2)'] <= 1.01 * a_max,
+         f"peak |d psi/dt| {row['peak |dpsi/dt| (rad/s^2)']:.2f} rad/s^2 "
+         f'(max_wheel_acceleration {a_max:g}, 1 % slack)'),
+        (True, f"final error {row['final error (mm)']:.3f} mm, "
+         f"{row['final error (mrad)']:.3f} mrad"),
+    ]
+    return [f'  {"ok  " if ok else "MISS"} {text}' for ok, text in checks]
+
+
 def run() -> str:
     """Measure planning, limiting and a controller cycle in one process; return the report."""
     geometry = SwerveGeometry.paper_robot()
@@ -105,6 +160,9 @@ def run() -> str:
         lines.append(f'  {profile:12s}: within 1 mm / 1 mrad from {settled}, overshoot '
                      f'{overshoot:5.2f} mm, peak |psi| {peak_speed:5.2f} rad/s, '
                      f'peak |d psi/dt| {peak_rate:5.1f} rad/s^2')
+    lines.append('Paper goal through the nodes (sim_hardware + controller in lockstep, '
+                 'default lags), time_optimal:')
+    lines += _through_nodes(geometry, with_a)
     return '\n'.join(lines)
 
 
