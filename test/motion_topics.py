@@ -31,7 +31,7 @@ class MotionProbe:
     def __init__(self, probe, executor):
         """Subscribe and advertise on ``probe.node`` (the test's namespace)."""
         from action_msgs.msg import GoalStatusArray
-        from geometry_msgs.msg import Twist, TwistStamped
+        from geometry_msgs.msg import TwistStamped
         from nav_msgs.msg import Path
         from rcl_interfaces.msg import Log
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -49,8 +49,16 @@ class MotionProbe:
                                  1000)
         node.create_subscription(Log, '/rosout', self._on_log, 1000)
         self.path_pub = node.create_publisher(Path, 'follow_path', 10)
-        self.twist_pub = node.create_publisher(Twist, 'cmd_vel', 10)
+        self._twist_pub = None   # made on first use: cmd_vel may be TwistStamped instead
         self.cancel_client = node.create_client(Trigger, 'swerve_controller/cancel')
+
+    @property
+    def twist_pub(self):
+        """Return the geometry_msgs/Twist publisher on cmd_vel, made on first use."""
+        if self._twist_pub is None:
+            from geometry_msgs.msg import Twist
+            self._twist_pub = self.probe.node.create_publisher(Twist, 'cmd_vel', 10)
+        return self._twist_pub
 
     def _on_status(self, msg) -> None:
         for s in msg.status_list:

@@ -178,3 +178,27 @@ def test_cmd_vel_preempts_a_goal_and_a_goal_takes_over(motion, probe):
     e = pose_error(second, probe.truth[-1][1])
     assert math.hypot(e[0], e[1]) <= 1e-3 and abs(e[2]) <= 1e-3
     assert_within_wheel_limits(probe)
+
+
+def test_cmd_vel_stamped(motion, probe):
+    """With cmd_vel_stamped, geometry_msgs/TwistStamped drives the same body twist."""
+    from geometry_msgs.msg import TwistStamped
+    twist = np.array([-0.2, 0.15, -0.3])
+    rig = motion(cmd_vel_stamped=True)
+    publisher = probe.node.create_publisher(TwistStamped, 'cmd_vel', 10)
+    sent = {'next': -math.inf}
+
+    def send():
+        if rig.sim_time() >= sent['next']:
+            msg = TwistStamped()
+            msg.header.stamp, msg.header.frame_id = rig.now(), 'base_link'
+            msg.twist.linear.x, msg.twist.linear.y = twist[0], twist[1]
+            msg.twist.angular.z = twist[2]
+            publisher.publish(msg)
+            sent['next'] = rig.sim_time() + 0.1
+    t_start = rig.sim_time()
+    rig.run_until(t_start + 2.0, step=send)
+    measured = body_twists(probe, t_start + 1.2, t_start + 2.0)
+    assert np.all(np.abs(measured - twist) <= 0.02 * np.abs(twist)), (
+        measured.min(axis=0), measured.max(axis=0))
+    assert_within_wheel_limits(probe)

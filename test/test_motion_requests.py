@@ -88,7 +88,8 @@ def test_bad_requests_are_refused_and_the_goal_goes_on(motion, probe):  # noqa: 
         raw_twist(rig, *twist)
     rig.spin(lambda: (probe.status('swerve_controller') or {}).get('rejected_cmd_vel')
              == '3', 10.0, 'three rejected twists')
-    assert rig.logged('rejected cmd_vel')
+    # The log is throttled to one line a second: the first refusal names its reason.
+    assert rig.logged('rejected cmd_vel: cmd_vel vx must be a finite number, got nan')
     assert rig.status_of(stamp)[-1] == EXECUTING   # a refused twist preempts nothing
     rig.wait_status(stamp, SUCCEEDED)
     rig.run_until(rig.sim_time() + 2.0)
