@@ -136,6 +136,13 @@ class MotionProbe:
         self.spin(lambda: self.status_of(stamp)[-1:] == [wanted], timeout,
                   lambda: f'status {wanted} of {stamp}, got {self.status_of(stamp)}', step)
 
+    def wait_at_rest(self, cycles: int = 20) -> None:
+        """Spin until the last ``cycles`` commands answering odometry are all zero drive."""
+        def resting():
+            _, _, drive = answered_commands(self.probe, self.sim_time() - 2.0)
+            return len(drive) >= cycles and not np.any(drive[-cycles:])
+        self.spin(resting, 60.0, 'the robot at rest')
+
     def logged(self, text: str) -> bool:
         """Return whether the controller logged a message containing ``text``."""
         return any(text in message for _, message in self.log)

@@ -174,7 +174,7 @@ def test_cmd_vel_preempts_a_goal_and_a_goal_takes_over(motion, probe):
     second = np.array([0.5, -0.3, -0.5])
     stamp = rig.send_goal(*second)
     rig.wait_status(stamp, SUCCEEDED)
-    rig.run_until(rig.sim_time() + 0.5)
+    rig.wait_at_rest()   # settled on the goal first (SUCCEEDED is inside 5 mm)
     e = pose_error(second, probe.truth[-1][1])
     assert math.hypot(e[0], e[1]) <= 1e-3 and abs(e[2]) <= 1e-3
     assert_within_wheel_limits(probe)

@@ -10,7 +10,7 @@ import math
 
 from geometry_msgs.msg import Twist
 from motion_topics import (A_MAX, ABORTED, answered_commands, assert_within_wheel_limits,
-                           CANCELED, DT, EXECUTING, MotionProbe, SUCCEEDED)
+                           CANCELED, DT, EXECUTING, SUCCEEDED)
 from nav_msgs.msg import Path
 import numpy as np
 
@@ -92,7 +92,7 @@ def test_bad_requests_are_refused_and_the_goal_goes_on(motion, probe):  # noqa: 
     assert rig.logged('rejected cmd_vel: cmd_vel vx must be a finite number, got nan')
     assert rig.status_of(stamp)[-1] == EXECUTING   # a refused twist preempts nothing
     rig.wait_status(stamp, SUCCEEDED)
-    rig.run_until(rig.sim_time() + 2.0)
+    rig.wait_at_rest()
     e = pose_error(GOAL, probe.truth[-1][1])
     assert math.hypot(e[0], e[1]) <= 1e-3 and abs(e[2]) <= 1e-3
     assert_within_wheel_limits(probe)
@@ -126,7 +126,7 @@ def test_a_new_path_preempts_a_goal(motion, probe):  # noqa: F811
     rig.wait_status(stamp, SUCCEEDED)
     seen = rig.status_of(stamp)
     assert EXECUTING in seen and seen == sorted(seen)
-    rig.run_until(rig.sim_time() + 2.0)
+    rig.wait_at_rest()
     e = pose_error(end, probe.truth[-1][1])
     assert math.hypot(e[0], e[1]) <= 1e-3 and abs(e[2]) <= 1e-3
     assert_within_wheel_limits(probe)
