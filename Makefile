@@ -12,7 +12,7 @@ OUT    ?= out
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: all demo paper test bench lint venv clean
+.PHONY: all demo survey paper test bench lint venv clean
 
 all: test
 
@@ -36,6 +36,10 @@ venv: $(STAMP)
 # The main job: the robot driven to the paper's goal through the real nodes, with plots.
 demo: $(STAMP)
 	ROS_DOMAIN_ID=61 $(BIN)/demo --output $(OUT)/demo
+
+# A whole contamination-safe survey of the default area, simulated: map, speeds, report.
+survey: $(STAMP)
+	ROS_DOMAIN_ID=64 $(BIN)/survey --sim --output $(OUT)/survey
 
 # The paper's simulation from the library alone (no ROS): figures 5-9 and the table.
 paper: $(STAMP)

@@ -29,6 +29,7 @@ setup(
             f'hardware = {PACKAGE}.nodes.hardware_node:main',
             f'send_goal = {PACKAGE}.nodes.send_goal:main',
             f'send_path = {PACKAGE}.nodes.send_path:main',
+            f'survey = {PACKAGE}.analysis.survey_run:main',
             f'demo = {PACKAGE}.analysis.demo:main',
             f'paper_reproduction = {PACKAGE}.analysis.paper_reproduction:main',
             f'spark_emulator = {PACKAGE}.spark.emulator_main:main',

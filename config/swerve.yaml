@@ -16,12 +16,12 @@
     wheel_radius: 0.1  # wheel radius r [m]
     max_wheel_speed: 10.0  # Psi_max, the wheel speed limit (eq. 24) [rad/s]
     master_module: rear_left  # the master module, whose ground velocity is controlled
-    odom_frame: odom  # frame of the odometry pose (header.frame_id)
-    base_frame: base_link  # frame of the odometry twist (child_frame_id)
 
     # ---- controller (swerve_controller)
+    odom_frame: odom  # frame of the odometry pose (header.frame_id)
+    base_frame: base_link  # frame of the odometry twist (child_frame_id)
     odom_timeout: 0.5  # no valid odometry for this long -> zero drive, steer held, goal aborted [s]
-    diagnostics_period: 0.1  # seconds between /diagnostics messages; 0 = one per control cycle [s]
+    diagnostics_period: 1.0  # seconds between /diagnostics messages; 0 = one per control cycle [s]
     cmd_vel_stamped: false  # cmd_vel is geometry_msgs/TwistStamped (else Twist)
     kp: 0.4714  # k_p of u_tilde = k_p (x_d - x) (eq. 23); tau = 1/k_p [1/s]
     auto_gain: false  # take k_p per goal from the exact saturation bound
@@ -89,3 +89,18 @@
     write_timeout: 0.1  # the heartbeat stops when setpoints stall this long [s]
     status_timeout: 0.2  # a SPARK silent this long is in error: every drive stops [s]
     plausibility_margin: 1.5  # a status implying a speed above the free speed times this marks the device faulted
+
+    # ---- survey (swerve_survey)
+    area: [1.0, -1.0, 3.0, 1.0]  # floor area to survey in the odometry frame: [x_min, y_min, x_max, y_max], or a convex polygon [x1, y1, x2, y2, x3, y3, ...] [m]
+    footprint: [0.6, -0.6, 0.7, 0.6]  # sensor footprint, [x_min, y_min, x_max, y_max] in base_link [m]
+    wheel_contact_width: 0.04  # diameter of the disc that holds a wheel contact patch at any steer angle [m]
+    survey_speed: 0.0508  # speed of the sensor over the area while surveying (2 in/s) [m/s]
+    transit_speed: 0.25  # speed of moves that survey nothing [m/s]
+    start_pose: [0.0, 0.0, 0.0]  # start pose [x, y, yaw] in the odometry frame, outside the area on clean floor [m, m, rad]
+    lane_overlap: 0.02  # overlap of neighbouring lanes, and how far the sensor sweeps beyond each edge of the area [m]
+    lead_in: 0.05  # distance each lane is driven at survey speed before the sensor reaches the area, for the start to settle [m]
+    wheel_margin: 0.02  # least distance from a wheel contact to the edges of the swept strip and to the area before it is swept [m]
+    arrival_time: 0.5  # time allowed per segment for the controller to settle at its last pose, in the time estimate [s]
+    cell_size: 0.005  # raster cell of the verifier [m]
+    speed_tolerance: 0.05  # relative band around survey_speed in which a sweep counts
+    speed_window: 0.1  # time over which the verifier measures the sensor speed (0 = between consecutive poses) [s]

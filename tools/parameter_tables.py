@@ -24,12 +24,14 @@ END = '<!-- end of parameter tables -->'
 
 def nodes() -> list:
     """Return (executable, node name, CONFIGS) of every node, controller first."""
+    from swerve_icr_ros.analysis.survey_driver import SurveyNode
     from swerve_icr_ros.nodes.controller_node import ControllerNode
     from swerve_icr_ros.nodes.hardware_node import HardwareNode
     from swerve_icr_ros.nodes.sim_hardware_node import SimHardwareNode
     return [('controller', 'swerve_controller', ControllerNode.CONFIGS),
             ('sim_hardware', 'swerve_sim_hardware', SimHardwareNode.CONFIGS),
-            ('hardware', 'swerve_hardware', HardwareNode.CONFIGS)]
+            ('hardware', 'swerve_hardware', HardwareNode.CONFIGS),
+            ('survey', 'swerve_survey', SurveyNode.CONFIGS)]
 
 
 def shared_configs() -> tuple:

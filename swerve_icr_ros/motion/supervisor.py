@@ -337,10 +337,9 @@ class Supervisor:
     def _safe(self, output: ControlOutput) -> bool:
         """Return whether every command is finite and every drive within Psi_max."""
         limit = self.controller.geometry.max_wheel_speed * (1.0 + 1e-9)
-        drive = np.asarray(output.drive_speeds, dtype=float)
-        steer = np.asarray(output.steer_angles, dtype=float)
-        return bool(np.all(np.isfinite(drive)) and np.all(np.isfinite(steer))
-                    and np.all(np.abs(drive) <= limit))
+        # Plain floats: numpy's reductions cost more than the check on a few wheels.
+        return (all(abs(v) <= limit for v in output.drive_speeds.tolist())   # NaN fails
+                and all(math.isfinite(a) for a in output.steer_angles.tolist()))
 
     def reconfigure(self, controller_config, motion_config: MotionConfig) -> None:
         """Take run-time parameter changes: gains, tolerances, profile, path speed."""

@@ -8,6 +8,7 @@ s(tau) = s_j + v_j tau + s_ddot_j tau^2 / 2, s_dot(tau) = v_j + s_ddot_j tau,
 s_ddot_j = (x_{j+1} - x_j) / (2h): exact for that profile, so sampling adds no error.
 """
 
+import bisect
 from typing import Sequence
 
 import numpy as np
@@ -28,6 +29,7 @@ class Trajectory:
                  grids: Sequence[np.ndarray], profiles: Sequence[np.ndarray]):
         """Build the step tables from each line's (q_k, delta_k), s grid and x = s_dot^2."""
         self.start = np.array(start, dtype=float)
+        self._tables = None   # plain-Python copies of the step tables, made on first use
         self.segments = [(np.array(q0, dtype=float), np.array(d, dtype=float))
                          for q0, d in segments]
         times, s0, v0, acc, index, starts = [], [], [], [], [], []
@@ -60,6 +62,29 @@ class Trajectory:
         else:
             self.end = self.start.copy()
 
+    def _sample_one(self, t: float) -> tuple:
+        """
+        Return :meth:`sample` at one time, in plain Python numbers.
+
+        The controller samples twice per odometry message: numpy's per-call overhead on
+        three-element arrays costs ten times the arithmetic (the node's CPU, make bench).
+        """
+        if self._tables is None:
+            self._tables = (self._t.tolist(), self._s.tolist(), self._v.tolist(),
+                            self._a.tolist(), self._k.tolist())
+        times, s0, v0, acc, lines = self._tables
+        if t >= self.duration:
+            return self.end.copy(), np.zeros(3)
+        clipped = max(t, 0.0)
+        j = min(max(bisect.bisect_right(times, clipped) - 1, 0), len(times) - 1)
+        tau = clipped - times[j]
+        s_dot = 0.0 if t <= 0.0 else max(v0[j] + acc[j] * tau, 0.0)
+        s = min(max(s0[j] + (v0[j] + 0.5 * acc[j] * tau) * tau, 0.0), 1.0)
+        origin, delta = self.segments[lines[j]]
+        q = origin + s * delta
+        q[2] = float(wrap_angle(q[2]))
+        return q, s_dot * delta
+
     def direction_at(self, t: float) -> np.ndarray:
         """
         Return delta_k of the line the reference is on at ``t``, or is about to start.
@@ -77,6 +102,8 @@ class Trajectory:
     def sample(self, t):
         """Return (q_r(t), q_r_dot(t)) with the heading of q_r wrapped to (-pi, pi]."""
         scalar = np.ndim(t) == 0
+        if scalar and self.segments:
+            return self._sample_one(float(t))
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if not self.segments:
             q = np.tile(self.start, (len(t), 1))

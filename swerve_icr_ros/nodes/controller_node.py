@@ -78,7 +78,7 @@ class ControllerNodeConfig:
     odom_timeout: float = parameter(0.5, 'no valid odometry for this long -> zero drive, '
                                     'steer held, goal aborted', unit='s', low=0.01,
                                     high=60.0)
-    diagnostics_period: float = parameter(0.1, 'seconds between /diagnostics messages; '
+    diagnostics_period: float = parameter(1.0, 'seconds between /diagnostics messages; '
                                           '0 = one per control cycle', unit='s', low=0.0,
                                           high=60.0)
     cmd_vel_stamped: bool = parameter(False, 'cmd_vel is geometry_msgs/TwistStamped '
@@ -171,16 +171,8 @@ class ControllerNode(ControllerReports, Node):
         record = self.supervisor.submit_goal(
             goal, msg.header.frame_id, stamp_ns(msg.header.stamp),
             self.get_clock().now().nanoseconds, math.hypot(q.x, q.y, q.z, q.w))
-        self._goal_stamp = key[0]
-        if record.status is GoalStatus.ABORTED:
-            self._goal_result = record.reason
-            self.get_logger().error(f'goal {record.reason}; the robot keeps what it was doing')
-        else:
-            self._goal_result = 'accepted'
-            self.get_logger().info(f'goal accepted: x={goal.x:.4g} m, y={goal.y:.4g} m, '
-                                   f'yaw={goal.theta:.4g} rad')
-        self._publish_status_changes()
-        self._last_diagnostics_ns = 0   # report the outcome at once
+        self._judged(record, key[0], 'goal', f'x={goal.x:.4g} m, y={goal.y:.4g} m, '
+                     f'yaw={goal.theta:.4g} rad')
 
     def _on_path(self, msg: Path) -> None:
         """Check a path now; an accepted one starts from the robot's pose on the next odometry."""
@@ -188,13 +180,21 @@ class ControllerNode(ControllerReports, Node):
         frames = [msg.header.frame_id] + [p.header.frame_id for p in msg.poses]
         record = self.supervisor.submit_path(poses, frames, stamp_ns(msg.header.stamp),
                                              self.get_clock().now().nanoseconds)
+        end = f' to ({poses[-1].x:.4g}, {poses[-1].y:.4g}, {poses[-1].theta:.4g})' if poses else ''
+        self._judged(record, stamp_key(msg.header.stamp), 'path', f'{len(poses)} poses{end}')
+
+    def _judged(self, record, key: str, kind: str, detail: str) -> None:
+        """Log and report the verdict on a goal or path (diagnostics: last_goal_*, at once)."""
+        self._goal_stamp = key
         if record.status is GoalStatus.ABORTED:
-            self.get_logger().error(f'path {record.reason}; the robot keeps what it was doing')
+            self._goal_result = record.reason
+            self.get_logger().error(f'{kind} {record.reason} ({detail}); the robot keeps what '
+                                    'it was doing')
         else:
-            self.get_logger().info(f'path accepted: {len(poses)} poses to ({poses[-1].x:.4g}, '
-                                   f'{poses[-1].y:.4g}, {poses[-1].theta:.4g})')
+            self._goal_result = 'accepted'
+            self.get_logger().info(f'{kind} accepted: {detail}')
         self._publish_status_changes()
-        self._last_diagnostics_ns = 0
+        self._last_diagnostics_ns = 0   # report the outcome at once
 
     def _on_cmd_vel(self, msg) -> None:
         """Drive at the body twist (preempts a goal or path); refuse a non-finite one."""
@@ -238,22 +238,29 @@ class ControllerNode(ControllerReports, Node):
         now = self.steady.now().nanoseconds
         if not self.supervisor.odometry_valid and self._last_odom_ns is not None:
             self.get_logger().info('odometry is back: stopped until a new goal')
+            self._last_diagnostics_ns = 0   # report the change at the next tick
         self._last_odom_ns, self._last_odom_stamp = now, msg.header.stamp
         measured = self._fresh_steer_angles(now)
         if self.controller.goal is None and measured is not None:
             self.controller.steering.reset(measured)   # hold the wheels where they are
-        self._alignment_active = (self.controller.config.steer_alignment
-                                  and measured is not None)
+        alignment_active = self.controller.config.steer_alignment and measured is not None
+        if alignment_active != self._alignment_active:
+            self._alignment_active = alignment_active
+            self._last_diagnostics_ns = 0
         output = self.supervisor.update(pose, stamp_ns(msg.header.stamp),
                                         measured if self._alignment_active else None)
         self.command_pub.publish(module_commands_message(
             self.geometry, msg.header.stamp, output.steer_angles, output.drive_speeds))
-        control = TwistStamped()
-        control.header = msg.header
-        control.twist.linear.x, control.twist.linear.y = float(output.u[0]), float(output.u[1])
-        control.twist.angular.z = float(output.u[2])
-        self.control_pub.publish(control)
-        if output.icr is not None:
+        # The views for people and tools are built only while someone listens: at 100 Hz
+        # each message costs about as much as the control law (make bench, CPU).
+        if self.control_pub.get_subscription_count() > 0:
+            control = TwistStamped()
+            control.header = msg.header
+            control.twist.linear.x = float(output.u[0])
+            control.twist.linear.y = float(output.u[1])
+            control.twist.angular.z = float(output.u[2])
+            self.control_pub.publish(control)
+        if output.icr is not None and self.icr_pub.get_subscription_count() > 0:
             icr = PointStamped()
             icr.header = msg.header
             icr.point.x, icr.point.y = float(output.icr[0]), float(output.icr[1])
@@ -286,6 +293,7 @@ class ControllerNode(ControllerReports, Node):
             if self.supervisor.odometry_valid:
                 self.get_logger().warn(f'no odometry for {self.timing.odom_timeout:g} s: '
                                        'zero drive, steer held, goal aborted')
+                self._last_diagnostics_ns = 0
             self.supervisor.odometry_lost()
             self._publish_status_changes()
             self.publish_stop()
@@ -305,7 +313,10 @@ class ControllerNode(ControllerReports, Node):
         me = self.get_fully_qualified_name()
         names = [f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in
                  self.get_publishers_info_by_topic(self.resolve_topic_name('module_commands'))]
-        self.other_commanders = sorted(n for n in names if n != me)
+        others = sorted(n for n in names if n != me)
+        if others != self.other_commanders:
+            self._last_diagnostics_ns = 0
+        self.other_commanders = others
         if self.other_commanders:
             self.get_logger().warn(f'other publishers on module_commands: '
                                    f'{", ".join(self.other_commanders)}; the hardware holds '

@@ -26,6 +26,7 @@ class ControllerReports:
         """Log once when the goal is reached or left."""
         if output.state is self._last_state:
             return
+        self._last_diagnostics_ns = 0   # a change of state is reported at the next tick
         if output.state is ControllerState.REACHED:
             error = output.error
             self.get_logger().info(
@@ -44,6 +45,7 @@ class ControllerReports:
             if record.status in (GoalStatus.ABORTED, GoalStatus.CANCELED):
                 self.get_logger().warn(f'goal {record.status.name}: {record.reason}')
         if changes:
+            self._last_diagnostics_ns = 0   # the goal's fate is reported at the next tick
             record = changes[-1]
             status = GoalStatusMessage(status=int(record.status), goal_info=GoalInfo(
                 stamp=Time(nanoseconds=record.stamp_ns).to_msg()))
@@ -52,6 +54,8 @@ class ControllerReports:
 
     def _publish_markers(self) -> None:
         """Draw the footprint, the commanded wheels, the ICR and the goal for RViz."""
+        if self.markers_pub.get_subscription_count() == 0:
+            return   # nobody watches: save the building
         out, goal = self._output, self.controller.goal
         self.markers_pub.publish(controller_markers(
             self.geometry, self.get_clock().now().to_msg(), self.frames.base_frame,
