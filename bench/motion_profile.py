@@ -110,11 +110,11 @@ def _through_nodes(geometry, bound: float) -> list:
          f'bound {bound:.3f} s (target <= 1.2 x = {1.2 * bound:.3f} s)'),
         (row['overshoot (mm)'] <= 1.0, f"overshoot {row['overshoot (mm)']:.3f} mm, "
          f"{row['overshoot (mrad)']:.3f} mrad (target <= 1 mm)"),
-        (row['peak |psi| (rad/s)'] <= geometry.max_wheel_speed,
-         f"peak |psi| {row['peak |psi| (rad/s)']:.3f} rad/s (Psi_max "
+        (row['peak abs(psi) (rad/s)'] <= geometry.max_wheel_speed,
+         f"peak |psi| {row['peak abs(psi) (rad/s)']:.3f} rad/s (Psi_max "
          f'{geometry.max_wheel_speed:g})'),
-        (row['peak |dpsi/dt| (rad/s^2)'] <= 1.01 * a_max,
-         f"peak |d psi/dt| {row['peak |dpsi/dt| (rad/s^2)']:.2f} rad/s^2 "
+        (row['peak abs(dpsi/dt) (rad/s^2)'] <= 1.01 * a_max,
+         f"peak |d psi/dt| {row['peak abs(dpsi/dt) (rad/s^2)']:.2f} rad/s^2 "
          f'(max_wheel_acceleration {a_max:g}, 1 % slack)'),
         (True, f"final error {row['final error (mm)']:.3f} mm, "
          f"{row['final error (mrad)']:.3f} mrad"),

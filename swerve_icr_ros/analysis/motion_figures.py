@@ -76,8 +76,8 @@ def goal_row(run: Run, bound: float) -> dict:
         'overshoot (mrad)': past_yaw,
         'final error (mm)': 1e3 * math.hypot(final[0], final[1]),
         'final error (mrad)': 1e3 * abs(math.remainder(final[2], 2.0 * math.pi)),
-        'peak |psi| (rad/s)': float(np.max(np.abs(run.drive_speeds))),
-        'peak |dpsi/dt| (rad/s^2)': float(np.max(rates)),
+        'peak abs(psi) (rad/s)': float(np.max(np.abs(run.drive_speeds))),
+        'peak abs(dpsi/dt) (rad/s^2)': float(np.max(rates)),
     }
 
 
@@ -162,17 +162,20 @@ def path_row(run: PathRun) -> dict:
         'speed max (% of path_speed)': 100.0 * float(speed.max()) / run.path_speed,
         'heading error peak (mrad)': 1e3 * float(np.max(np.abs(heading_error(run)[on]))),
         'final error (mm)': 1e3 * math.hypot(final[0], final[1]),
-        'peak |dpsi/dt| (rad/s^2)': float(np.max(drive_rates(run.t, run.drive_speeds))),
+        'peak abs(dpsi/dt) (rad/s^2)': float(np.max(drive_rates(run.t, run.drive_speeds))),
     }
 
 
 def markdown_table(rows: Sequence[dict]) -> str:
-    """Return rows of equal keys as a markdown table (numbers with 4 significant digits)."""
+    """Return rows of equal keys as a markdown table (4 significant digits; NaN: never)."""
+    def cell(value) -> str:
+        if isinstance(value, str):
+            return value
+        return 'never' if math.isnan(value) else f'{value:.4g}'
     keys = list(rows[0])
     lines = ['| ' + ' | '.join(keys) + ' |', '|' + '---|' * len(keys)]
     for row in rows:
-        lines.append('| ' + ' | '.join(v if isinstance(v, str) else f'{v:.4g}'
-                                       for v in row.values()) + ' |')
+        lines.append('| ' + ' | '.join(cell(v) for v in row.values()) + ' |')
     return '\n'.join(lines) + '\n'
 
 
