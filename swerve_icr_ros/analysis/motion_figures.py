@@ -201,7 +201,7 @@ def write_goal_comparison(runs: Sequence[Run], max_acceleration: float, bound: f
             ax.grid(True, alpha=0.3)
         when = (f'within 1 mm & 1 mrad from {arrival:.2f} s (green)' if math.isfinite(arrival)
                 else 'never within 1 mm & 1 mrad (it stops inside the goal tolerances)')
-        column[0].set_title(f'{run.label}\n{when}; grey: time-optimal bound {bound:.2f} s',
+        column[0].set_title(f'{run.label}\n{when}\ngrey: the time-optimal bound {bound:.2f} s',
                             fontsize=9)
         for i, name in enumerate(g.names):
             column[1].plot(run.t, np.abs(run.drive_speeds[:, i]), lw=1, label=name)
