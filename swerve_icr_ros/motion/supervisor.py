@@ -160,6 +160,13 @@ class Supervisor:
         self._end(GoalStatus.ABORTED, reason)
         self.motion.halt()
 
+    def executing(self, goal: Pose2D) -> bool:
+        """Return whether ``goal`` is the goal accepted or being driven to right now."""
+        if self._pending is not None:
+            return self._pending[0].target == goal
+        return (self.record is not None and self.record.status not in TERMINAL
+                and self.record.target == goal)
+
     def _active(self) -> bool:
         """Return whether a goal or path is accepted or executing."""
         return self._pending is not None or (

@@ -162,8 +162,11 @@ class ControllerNode(ControllerReports, Node):
         """Check the goal now; an accepted one starts on the next odometry message."""
         goal = pose_from_message(msg.pose)
         key = (stamp_key(msg.header.stamp), msg.header.frame_id, goal)
-        if key == self._goal_key and stamp_ns(msg.header.stamp) > 0:
-            return  # the same goal again (send_goal repeats until confirmed)
+        if key == self._goal_key and (stamp_ns(msg.header.stamp) > 0
+                                      or self.supervisor.executing(goal)):
+            # The same goal again: a repeat of one stamp, or an unstamped goal published
+            # over and over (ros2 topic pub -r): restarting it would restart its reference.
+            return
         self._goal_key = key
         q = msg.pose.orientation
         if not math.isfinite(msg.pose.position.z):
