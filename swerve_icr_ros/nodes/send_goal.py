@@ -89,14 +89,15 @@ class _StatusWatch:
             self._node.destroy_subscription(subscription)
 
 
-def send_request(node: Node, executor, publisher, make_message, controller: str,
+def send_request(node: Node, executor, msg_type, topic: str, make_message, controller: str,
                  timeout: float, wait: bool) -> str:
     """
-    Publish ``make_message(stamp)`` and follow its status; return the final status name.
+    Publish ``make_message(stamp)`` on ``topic`` and follow its status; return its name.
 
     Returns 'ACCEPTED' once the controller executes it (``wait`` false) or 'SUCCEEDED';
     raises GoalRejected with the reason, or TimeoutError saying what to check.
     """
+    publisher = node.create_publisher(msg_type, topic, 10)
     watch = _StatusWatch(node, controller)
     deadline = time.monotonic() + timeout
     stamp, sent_at = None, -math.inf
@@ -122,6 +123,7 @@ def send_request(node: Node, executor, publisher, make_message, controller: str,
             executor.spin_once(timeout_sec=0.05)
     finally:
         watch.close()
+        node.destroy_publisher(publisher)
 
 
 def _no_answer(node: Node, publisher, name: str, timeout: float, stamp) -> str:
@@ -140,13 +142,9 @@ def send_goal(node: Node, executor, x: float, y: float, yaw: float, frame: str =
               controller: str = 'swerve_controller', timeout: float = 10.0,
               wait: bool = False) -> str:
     """Send one goal from ``node``; return 'ACCEPTED' or (``wait``) 'SUCCEEDED'."""
-    publisher = node.create_publisher(PoseStamped, 'goal_pose', 10)
-    try:
-        return send_request(node, executor, publisher,
-                            lambda stamp: goal_message(x, y, yaw, frame, stamp), controller,
-                            timeout, wait)
-    finally:
-        node.destroy_publisher(publisher)
+    return send_request(node, executor, PoseStamped, 'goal_pose',
+                        lambda stamp: goal_message(x, y, yaw, frame, stamp), controller,
+                        timeout, wait)
 
 
 def parse_arguments(argv):

@@ -31,13 +31,9 @@ def send_path(node, executor, poses, frame: str = 'odom',
               controller: str = 'swerve_controller', timeout: float = 60.0,
               wait: bool = False) -> str:
     """Send one path from ``node``; return 'ACCEPTED' or (``wait``) 'SUCCEEDED'."""
-    publisher = node.create_publisher(Path, 'follow_path', 10)
-    try:
-        return send_request(node, executor, publisher,
-                            lambda stamp: path_message(poses, frame, stamp), controller,
-                            timeout, wait)
-    finally:
-        node.destroy_publisher(publisher)
+    return send_request(node, executor, Path, 'follow_path',
+                        lambda stamp: path_message(poses, frame, stamp), controller,
+                        timeout, wait)
 
 
 def parse_arguments(argv):
