@@ -70,3 +70,27 @@ def test_send_goal_without_controller_times_out(processes, namespace):
     code, output = send_goal(processes, namespace, '1', '1', '1', '--timeout', '1')
     assert code == 2
     assert 'nobody subscribes' in output
+
+
+def test_send_path_follows_a_path_and_names_a_refusal(processes, probe, spin, namespace):
+    """send_path --wait exits 0 at the path's end; a path outside the workspace exits 1."""
+    sim = processes.start('sim_hardware', *ros_args(namespace))
+    controller = processes.start('controller', *ros_args(namespace), '-p', 'path_speed:=0.25')
+    spin(lambda: probe.truth and probe.status('swerve_controller'), 30.0, 'both nodes')
+
+    def send_path(*values):
+        child = processes.start('send_path', *values, '--timeout', '30', '--wait',
+                                '--ros-args', '-r', f'__ns:={namespace}')
+        output, _ = child.communicate(timeout=60)
+        return child.returncode, output
+    code, output = send_path('0.3', '0', '0', '0.3', '0.2', '0')
+    assert code == 0, output
+    assert 'succeeded' in output
+    end = np.array([0.3, 0.2, 0.0])
+    spin(lambda: np.abs(probe.truth[-1][1] - end).max() < 0.01, 5.0, 'the ground truth at '
+         'the end of the path')   # the probe catches up with what it missed meanwhile
+    code, output = send_path('60', '0', '0')
+    assert code == 1 and 'workspace' in output, output
+    for child, sig in ((sim, signal.SIGINT), (controller, signal.SIGTERM)):
+        code, output = processes.stop(child, sig)
+        assert code == 0, output

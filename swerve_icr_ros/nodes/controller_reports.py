@@ -46,7 +46,9 @@ class ControllerReports:
                 self.get_logger().warn(f'goal {record.status.name}: {record.reason}')
         if changes:
             self._last_diagnostics_ns = 0   # the goal's fate is reported at the next tick
-            record = changes[-1]
+        # One message per change, oldest first: a preempted goal's ABORTED reaches its
+        # sender before the new goal's ACCEPTED; a late subscriber gets the newest.
+        for record in changes:
             status = GoalStatusMessage(status=int(record.status), goal_info=GoalInfo(
                 stamp=Time(nanoseconds=record.stamp_ns).to_msg()))
             status.goal_info.goal_id.uuid = list(record.goal_id)

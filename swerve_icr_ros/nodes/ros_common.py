@@ -18,7 +18,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
@@ -315,12 +315,36 @@ def _format(value) -> str:
 
 
 class ShutdownRequested(KeyboardInterrupt):
-    """SIGINT or SIGTERM arrived: stop spinning, let the node stop the robot, exit 0."""
+    """SIGINT or SIGTERM arrived during start-up: stop starting, disable, exit 0."""
 
 
-def _request_shutdown(signum, frame):
-    """Turn SIGINT/SIGTERM into :class:`ShutdownRequested` in the main thread."""
-    raise ShutdownRequested(signal.Signals(signum).name)
+class _Shutdown:
+    """
+    SIGINT/SIGTERM for :func:`run_node`, without raising inside rclpy while it spins.
+
+    During start-up (a SPARK being configured) the handler raises :class:`ShutdownRequested`
+    so that the blocking start ends. Once spinning it only sets :attr:`requested` and wakes
+    the executor through a guard condition: an exception raised in the middle of an rclpy
+    call would surface as a RuntimeError and look like a failure.
+    """
+
+    def __init__(self):
+        """Install the handlers; :meth:`restore` puts the previous ones back."""
+        self.requested = False
+        self.guard = None
+        self._previous = {s: signal.signal(s, self._on_signal)
+                          for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _on_signal(self, signum, frame):
+        self.requested = True
+        if self.guard is None:
+            raise ShutdownRequested(signal.Signals(signum).name)
+        self.guard.trigger()
+
+    def restore(self) -> None:
+        """Put the previous handlers back."""
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
 
 
 def run_node(node_class, args=None) -> int:
@@ -335,25 +359,28 @@ def run_node(node_class, args=None) -> int:
     during start-up (a SPARK being configured) is a clean exit too.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {s: signal.signal(s, _request_shutdown) for s in (signal.SIGINT, signal.SIGTERM)}
+    shutdown = _Shutdown()
     node = None
     code = 0
-    interrupted = False
     try:
         node = node_class()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        shutdown.guard = node.create_guard_condition(lambda: None)
+        while not shutdown.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=1.0)
     except (KeyboardInterrupt, ExternalShutdownException):
-        interrupted = True
+        shutdown.requested = True
     except (ValueError, RuntimeError) as error:
-        name = node.get_name() if node is not None else node_class.__name__
-        rclpy.logging.get_logger(name).fatal(f'cannot run: {error}')
-        code = 1
+        if not shutdown.requested:   # a signal that interrupted start-up is no failure
+            name = node.get_name() if node is not None else node_class.__name__
+            rclpy.logging.get_logger(name).fatal(f'cannot run: {error}')
+            code = 1
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        shutdown.restore()
         try:
             if node is not None:
-                if interrupted and hasattr(node, 'on_shutdown'):
+                if shutdown.requested and hasattr(node, 'on_shutdown'):
                     node.on_shutdown()
                 node.destroy_node()
         finally:

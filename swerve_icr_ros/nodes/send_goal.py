@@ -108,7 +108,10 @@ def send_request(node: Node, executor, msg_type, topic: str, make_message, contr
             if status in ENDED:
                 if status == GoalStatus.STATUS_SUCCEEDED:
                     return 'SUCCEEDED'
-                executor.spin_once(timeout_sec=0.2)   # the reason may trail the status
+                # The reason comes on /diagnostics, a moment after the status.
+                trail = time.monotonic() + 1.5
+                while stamp_key(stamp) not in watch.reasons and time.monotonic() < trail:
+                    executor.spin_once(timeout_sec=0.05)
                 reason = watch.reasons.get(stamp_key(stamp), ENDED[status].lower())
                 raise GoalRejected(f'{ENDED[status]}: {reason.removeprefix("rejected: ")}')
             if status is not None and not wait:
