@@ -71,6 +71,7 @@ class Supervisor:
         self.odometry_valid = False
         self.rejected_odometry = 0
         self.aborted_commands = 0
+        self.fault = ''
         self._max_speed, self._max_turn = max_body_rates(controller.geometry)
         self._last_pose: Optional[Pose2D] = None
         self._last_stamp_ns: Optional[int] = None
@@ -237,6 +238,7 @@ class Supervisor:
             reason = 'the controller produced a non-finite or over-limit command'
         if output is None or not self._safe(output):
             self.aborted_commands += 1
+            self.fault = reason   # an ERROR until a new request starts
             self.halt(reason)
             return self.controller.hold()
         return output
@@ -244,6 +246,7 @@ class Supervisor:
     def _start(self, pose: Pose2D) -> None:
         """Start the accepted goal or path from ``pose``, where the robot is now."""
         (record, path), self._pending = self._pending, None
+        self.fault = ''
         goal = record.target
         self.motion.paper_kp = self.controller.set_goal(goal, pose)
         if path is None:

@@ -16,7 +16,7 @@ from rclpy.time import Time
 from swerve_icr_ros.core.controller import ControllerState
 from swerve_icr_ros.motion.requests import GoalStatus
 from swerve_icr_ros.nodes.markers import controller_markers
-from swerve_icr_ros.nodes.ros_common import diagnostic_status, OK, stamp_key, WARN
+from swerve_icr_ros.nodes.ros_common import diagnostic_status, ERROR, OK, stamp_key, WARN
 
 
 class ControllerReports:
@@ -68,7 +68,10 @@ class ControllerReports:
         """Publish the state, error, k_p, scales, master input u and the goal's fate."""
         self._last_diagnostics_ns = now
         out, goal, record = self._output, self.controller.goal, self.supervisor.record
-        if not self.supervisor.odometry_valid and self._last_odom_ns is not None:
+        if self.supervisor.fault:
+            level, state = ERROR, self.controller.state.value
+            message = f'{self.supervisor.fault}: stopped, goal aborted'
+        elif not self.supervisor.odometry_valid and self._last_odom_ns is not None:
             level, state = WARN, 'odometry lost'
             message = (f'no valid odometry for > {self.timing.odom_timeout:g} s on '
                        f'{self.resolve_topic_name("odom")}: stopped')
@@ -102,6 +105,7 @@ class ControllerReports:
                                 if self.controller.config.steer_alignment else 'off'),
             'rejected_odometry': self.supervisor.rejected_odometry,
             'rejected_cmd_vel': self._rejected_twists,
+            'aborted_commands': self.supervisor.aborted_commands,
             'other_commanders': ', '.join(self.other_commanders) or 'none',
             'mode': self.supervisor.motion.mode.value,
         }
