@@ -139,15 +139,18 @@ class ControllerNode(ControllerReports, Node):
         publisher(self, String, 'robot_description', STATUS_QOS).publish(
             String(data=robot_description(self.geometry, self.frames.base_frame)))
         self.create_subscription(Odometry, 'odom', self._on_odometry, 10)
-        # The publishers of goals (RViz, send_goal) and joint_states log QoS mismatches.
+        # The publishers of goals, paths and twists (RViz, Nav2, send_goal, teleop) and of
+        # joint_states log QoS mismatches; odom keeps its handlers (our hardware's
+        # publisher has none).
         quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, 10,
                                  event_callbacks=quiet)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, 10,
                                  event_callbacks=quiet)
-        self.create_subscription(Path, 'follow_path', self._on_path, 10)
+        self.create_subscription(Path, 'follow_path', self._on_path, 10,
+                                 event_callbacks=quiet)
         self.create_subscription(TwistStamped if self.timing.cmd_vel_stamped else Twist,
-                                 'cmd_vel', self._on_cmd_vel, 10)
+                                 'cmd_vel', self._on_cmd_vel, 10, event_callbacks=quiet)
         self.control_pub = publisher(self, TwistStamped, '~/control')
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.watchdog_period = min(WATCHDOG_PERIOD, self.timing.odom_timeout / 2.0)
