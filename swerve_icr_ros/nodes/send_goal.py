@@ -158,7 +158,7 @@ def parse_arguments(argv):
     parser.add_argument('x', type=float, help='goal x (m)')
     parser.add_argument('y', type=float, help='goal y (m)')
     parser.add_argument('yaw', type=float, help='goal heading (rad)')
-    add_common_arguments(parser)
+    add_common_arguments(parser, 30.0)
     options = parser.parse_args(argv)
     for name in ('x', 'y', 'yaw'):
         if not math.isfinite(getattr(options, name)):
@@ -166,14 +166,15 @@ def parse_arguments(argv):
     return options
 
 
-def add_common_arguments(parser) -> None:
-    """Add --frame, --controller, --timeout and --wait (send_goal and send_path)."""
+def add_common_arguments(parser, timeout: float) -> None:
+    """Add --frame, --controller, --timeout (default ``timeout`` s) and --wait."""
     parser.add_argument('--frame', default='odom',
                         help='frame of the request; the odometry frame or empty (default odom)')
     parser.add_argument('--controller', default='swerve_controller',
                         help='node name of the controller (default swerve_controller)')
-    parser.add_argument('--timeout', type=float, default=10.0,
-                        help='seconds to wait for the controller (default 10)')
+    parser.add_argument('--timeout', type=float, default=timeout,
+                        help=f'seconds to wait for the answer, or with --wait for the end '
+                        f'(default {timeout:g})')
     parser.add_argument('--wait', action='store_true',
                         help='wait until the request ends; exit 0 only when it SUCCEEDED')
 

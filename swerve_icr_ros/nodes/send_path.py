@@ -43,7 +43,7 @@ def parse_arguments(argv):
         'controller and wait until it accepts it (or, with --wait, reaches its end).')
     parser.add_argument('values', type=float, nargs='+', metavar='X Y YAW',
                         help='the poses, three numbers each (m, m, rad)')
-    add_common_arguments(parser)
+    add_common_arguments(parser, 600.0)   # 2 in/s: 30 m take ten minutes
     options = parser.parse_args(argv)
     if len(options.values) % 3:
         parser.error(f'poses come as x y yaw triples: got {len(options.values)} numbers')
