@@ -1,23 +1,25 @@
 """
 The ``swerve_controller`` node: odometry in, the master-slave wheel commands out.
 
-A thin adapter over :class:`~swerve_icr_ros.motion.supervisor.Supervisor` (which checks goals
-and odometry and keeps each goal's status) and the
-:class:`~swerve_icr_ros.core.controller.MasterSlaveController`. Every odometry message is
-answered at once by one ``module_commands`` message with the same header stamp, so a
-command follows the odometry it answers with the least delay. Goals (``goal_pose``) and
-measured steer angles (``joint_states``) are checked and stored by their callbacks; the
-odometry handler applies them.
+A thin adapter over :class:`~swerve_icr_ros.motion.supervisor.Supervisor`, which checks
+every request and odometry message, keeps each goal's status, and turns odometry into wheel
+commands through the motion commander (planned reference, acceleration limit) and the
+:class:`~swerve_icr_ros.core.controller.MasterSlaveController` (eq. 21, 5-8, 11-12). Every
+odometry message is answered at once by one ``module_commands`` message with the same
+header stamp. Goals, paths and velocity commands are checked by their callbacks and start
+on the next odometry; measured steer angles (``joint_states``) are stored.
 
 Safety: no valid odometry for ``odom_timeout`` aborts the goal and stops the robot (zero
-drive, steer held) until a new goal; ``~/cancel`` drops the goal; on SIGINT/SIGTERM the
-node publishes zero drive before it exits; while another node also publishes
-``module_commands`` it warns (the hardware nodes hold zero drive then).
+drive, steer held) until a new request; ``~/cancel`` decelerates to rest; on SIGINT/SIGTERM
+the node publishes zero drive before it exits; while another node also publishes
+``module_commands`` it names it (the hardware nodes hold zero drive then).
 
-Topics: ``odom``, ``goal_pose``, ``joint_states`` in; ``module_commands``, ``~/icr``
-(while the robot turns), ``~/goal_status`` (action_msgs/GoalStatusArray, transient local),
-``~/markers`` (RViz), ``robot_description`` (the URDF from the geometry, transient local)
-and ``/diagnostics`` out. Service: ``~/cancel`` (std_srvs/Trigger).
+Topics: ``odom``, ``goal_pose``, ``follow_path``, ``cmd_vel``, ``joint_states`` in;
+``module_commands``, ``~/goal_status`` (action_msgs/GoalStatusArray, transient local),
+``~/control`` (u) and ``~/icr`` (while subscribed), ``~/markers`` (RViz),
+``robot_description`` (the URDF from the geometry, transient local) and ``/diagnostics``
+out. Service: ``~/cancel`` (std_srvs/Trigger). The reports live in
+:mod:`~swerve_icr_ros.nodes.controller_reports`.
 """
 
 import dataclasses
