@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from swerve_icr_ros.analysis.figures import Run, settling_time  # noqa: E402
+from swerve_icr_ros.core.se2 import wrap_angle  # noqa: E402
 
 #: The arrival band of the issue: the pose within 1 mm and 1 mrad of the goal.
 ARRIVAL_M, ARRIVAL_RAD = 1e-3, 1e-3
@@ -75,7 +76,7 @@ def goal_row(run: Run, bound: float) -> dict:
         'overshoot (mm)': past_xy,
         'overshoot (mrad)': past_yaw,
         'final error (mm)': 1e3 * math.hypot(final[0], final[1]),
-        'final error (mrad)': 1e3 * abs(math.remainder(final[2], 2.0 * math.pi)),
+        'final error (mrad)': 1e3 * abs(float(wrap_angle(final[2]))),
         'peak abs(psi) (rad/s)': float(np.max(np.abs(run.drive_speeds))),
         'peak abs(dpsi/dt) (rad/s^2)': float(np.max(rates)),
     }

@@ -23,7 +23,7 @@ from swerve_icr_ros.core.se2 import Pose2D
 
 PAPER_START = Pose2D(0.0, 0.0, 0.0)
 PAPER_GOAL = Pose2D(1.0, 1.0, 1.0)
-PAPER_KP = 0.4714
+PAPER_KP = ControllerConfig().kp   # the controller's default is the paper's gain
 HIGH_KP = 4.0
 
 

@@ -23,7 +23,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from swerve_icr_ros.core.controller import pose_error
+from swerve_icr_ros.core.controller import ControllerConfig, pose_error
 from swerve_icr_ros.core.kinematics import SwerveGeometry
 from swerve_icr_ros.core.se2 import Pose2D
 from swerve_icr_ros.motion.config import MotionConfig
@@ -68,7 +68,7 @@ class MotionCommander:
     """Goals, paths and velocity commands, acceleration-limited, for one robot (no ROS)."""
 
     def __init__(self, geometry: SwerveGeometry, config: MotionConfig = MotionConfig(),
-                 paper_kp: float = 0.4714, samples: int = 500):
+                 paper_kp: float = ControllerConfig().kp, samples: int = 500):
         """
         Start idle at rest.
 

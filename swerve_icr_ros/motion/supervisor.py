@@ -39,7 +39,7 @@ import numpy as np
 from swerve_icr_ros.core.controller import (ControllerState, ControlOutput,
                                             MasterSlaveController, pose_error,
                                             steer_alignment_scale)
-from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.core.se2 import Pose2D, wrap_angle
 from swerve_icr_ros.motion.commander import MotionCommander, MotionMode
 from swerve_icr_ros.motion.config import MotionConfig
 from swerve_icr_ros.motion.paths import waypoints_from_poses
@@ -338,7 +338,7 @@ class Supervisor:
         dt = max(0.0, (stamp_ns - self._last_stamp_ns) * 1e-9)
         margin = self.config.odometry_jump_margin
         moved = math.hypot(pose.x - self._last_pose.x, pose.y - self._last_pose.y)
-        turned = abs(math.remainder(pose.theta - self._last_pose.theta, 2.0 * math.pi))
+        turned = abs(float(wrap_angle(pose.theta - self._last_pose.theta)))
         if moved > self._max_speed * dt + margin or turned > self._max_turn * dt + margin:
             return (f'odometry jumped {moved:.3g} m, {turned:.3g} rad in {dt:.3g} s: more '
                     'than the wheels allow')

@@ -24,6 +24,7 @@ allows in that time.
 import math
 from typing import Callable, Dict, Optional
 
+from swerve_icr_ros.core.se2 import wrap_angle
 from swerve_icr_ros.drive.interface import DeviceStatus, ERROR, OK, WARN
 from swerve_icr_ros.spark import protocol
 from swerve_icr_ros.spark.backend import BusCounters, DeviceFeedback
@@ -85,7 +86,7 @@ class PlausibilityCheck:
             allowance = limit * (now - last_time + 2 * self._periods[name]) + POSITION_SLACK
             change = position - last
             if name == 'STATUS_3':
-                change = math.remainder(change, TWO_PI)
+                change = float(wrap_angle(change))
             if abs(change) > allowance:
                 return (f'position jumped {change:.4g} rad in {now - last_time:.3f} s (at '
                         f'most {allowance:.3g})')

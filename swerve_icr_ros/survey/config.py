@@ -19,9 +19,10 @@ import numpy as np
 
 from swerve_icr_ros.core.parameters import check_ranges, parameter
 from swerve_icr_ros.core.se2 import Pose2D
+from swerve_icr_ros.motion.config import SURVEY_PATH_SPEED
 
-#: 2 in/s, the paper's survey speed (section 2).
-SURVEY_SPEED = 0.0508
+#: 2 in/s, the paper's survey speed (section 2): the one value, kept with the path speed.
+SURVEY_SPEED = SURVEY_PATH_SPEED
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ import numpy as np
 
 from swerve_icr_ros.core.kinematics import SwerveGeometry
 from swerve_icr_ros.core.se2 import Pose2D, rotation, wrap_angle
+from swerve_icr_ros.motion.config import MotionConfig
 from swerve_icr_ros.survey.config import area_polygon, SurveyConfig
 from swerve_icr_ros.survey.transit import leg_is_clear, route_outside, SurveyPlanError
 
@@ -205,7 +206,8 @@ def _comb(config: SurveyConfig, positions, lane_angle: float, drive_angle: float
 
 
 def plan_survey(config: SurveyConfig, geometry: SwerveGeometry,
-                max_wheel_acceleration: float = 20.0) -> SurveyPlan:
+                max_wheel_acceleration: float = MotionConfig().max_wheel_acceleration
+                ) -> SurveyPlan:
     """
     Return the fastest safe comb plan over lane directions, driving directions and order.
 
