@@ -11,8 +11,8 @@ from swerve_icr_ros.core.parameters import parameter_specs
 from swerve_icr_ros.spark.config import CanBusConfig, SparkDriveConfig, SparkModulesConfig
 from swerve_icr_ros.spark.parameter_writes import drive_configuration, steer_configuration
 from swerve_icr_ros.spark.protocol import Parameter
+import yaml  # sorts after swerve_icr_ros: the lint's order is alphabetical
 
-yaml = pytest.importorskip('yaml')  # PyYAML, as the ROS parameter files need
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 TABLES = (CanBusConfig, SparkModulesConfig, SparkDriveConfig)
 #: Parameters of the swerve_hardware node that belong to the node, not to the SPARK layer.

@@ -54,11 +54,10 @@ class SurveyNode(Node):
         configs = declare_configs(self, self.CONFIGS)
         self.geometry = configs[GeometryConfig].geometry()
         self.survey = configs[SurveyConfig]
-        self.max_wheel_acceleration = getattr(configs[GeometryConfig],
-                                              'max_wheel_acceleration', None)
-        if self.max_wheel_acceleration is None:   # not (yet) a shared geometry parameter
-            self.max_wheel_acceleration = declare(self, next(
-                s for s in parameter_specs(MotionConfig) if s.name == 'max_wheel_acceleration'))
+        # The controller's limit, read from the same (flat) parameter file: the plan's
+        # corner times assume it.
+        self.max_wheel_acceleration = declare(self, next(
+            s for s in parameter_specs(MotionConfig) if s.name == 'max_wheel_acceleration'))
         self.controller = self.get_namespace().rstrip('/') + '/swerve_controller'
         self.record_topic = self.resolve_topic_name(record_topic)
         self.controller_logger = self.controller.strip('/').replace('/', '.')
